@@ -1,0 +1,163 @@
+"""Physical constants of the electrically driven two-link flexible-joint robot.
+
+Every number comes from the paper (Tables 1 and 2) or from the decisions recorded
+in the project's reading notes; the analytic model, the MJCF model and the MuJoCo
+plant all read them from here. Field names follow the paper's symbols so that the
+equations read the same in code and on paper; units are given beside each field.
+
+Per-joint quantities are pairs ``(joint 1, joint 2)``. A scalar given to the
+constructor is used for both joints, so ``PlantParams(R=2.0)`` changes both motors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from typing import Any, Mapping
+
+__all__ = ["PlantParams", "PAPER_PLANT", "PER_JOINT_FIELDS"]
+
+Pair = tuple[float, float]
+
+# Fields that hold one value per joint (links, friction, motors, transmission).
+PER_JOINT_FIELDS = (
+    "m", "l", "lc", "I", "b", "c",
+    "R", "L", "Kb", "Km", "J", "B", "r", "K",
+)
+# Per-joint fields that must be strictly positive; friction may be zero.
+_POSITIVE_FIELDS = ("m", "l", "lc", "I", "R", "L", "Kb", "Km", "J", "r", "K")
+_NON_NEGATIVE_FIELDS = ("b", "c", "B")
+
+
+@dataclasses.dataclass(frozen=True)
+class PlantParams:
+    """Constants of the robot, its transmissions and its DC motors (SI units).
+
+    Attributes
+    ----------
+    m : link masses, kg (Table 1).
+    l : link lengths, m (Table 1).
+    lc : distance from joint i to the centre of mass of link i, m (Table 1).
+    I : link moments of inertia about their centres of mass, kg·m² (Table 1).
+    b : viscous friction on the link joints, N·m·s/rad (Table 1).
+    c : Coulomb friction on the link joints, N·m (Table 1).
+    R : armature resistances, Ω (Table 2).
+    L : armature inductances, H (Table 2).
+    Kb : back-emf constants, V·s/rad (Table 2).
+    Km : torque constants, N·m/A. Not in the paper; equal to ``Kb`` in SI units.
+    J : rotor inertias about their axes, kg·m² (Table 2).
+    B : rotor viscous damping, N·m·s/rad (Table 2).
+    r : gear ratios, link angle per rotor angle (Table 2); the spring stretch of
+        joint i is ``r_i * qm_i - q_i``.
+    K : joint (transmission) stiffness, N·m/rad (Table 2).
+    g : gravitational acceleration, m/s². Angles are measured from the horizontal
+        and a positive angle raises the link.
+    voltage_limit : motor voltage saturation, V (section 7: ±40 V).
+    coulomb_eps : velocity scale of the smoothed Coulomb friction
+        ``c * tanh(v / coulomb_eps)``, rad/s; ``0`` means the exact ``c * sign(v)``.
+    """
+
+    m: Pair = (1.0, 2.0)  # kg, Table 1
+    l: Pair = (1.0, 1.0)  # m, Table 1
+    lc: Pair = (0.5, 0.5)  # m, Table 1
+    I: Pair = (0.12, 0.25)  # kg·m², Table 1
+    b: Pair = (1.0, 1.0)  # N·m·s/rad, Table 1
+    c: Pair = (5.0, 5.0)  # N·m, Table 1
+    R: Pair = (1.6, 1.6)  # Ω, Table 2
+    L: Pair = (0.001, 0.001)  # H, Table 2
+    Kb: Pair = (0.26, 0.26)  # V·s/rad, Table 2
+    Km: Pair = (0.26, 0.26)  # N·m/A, = Kb (NOTES.md: not given in the paper)
+    J: Pair = (0.0002, 0.0002)  # kg·m², Table 2
+    B: Pair = (0.001, 0.001)  # N·m·s/rad, Table 2
+    r: Pair = (0.02, 0.02)  # Table 2
+    K: Pair = (500.0, 500.0)  # N·m/rad, Table 2
+    g: float = 9.81  # m/s²
+    voltage_limit: float = 40.0  # V, section 7
+    coulomb_eps: float = 1e-3  # rad/s, NOTES.md (0 = exact sign)
+
+    def __post_init__(self) -> None:
+        for name in PER_JOINT_FIELDS:
+            object.__setattr__(self, name, _as_pair(name, getattr(self, name)))
+        for name in ("g", "voltage_limit", "coulomb_eps"):
+            object.__setattr__(self, name, _as_float(name, getattr(self, name)))
+        for name in _POSITIVE_FIELDS:
+            for joint, value in enumerate(getattr(self, name), start=1):
+                if not value > 0.0:
+                    raise ValueError(
+                        f"PlantParams.{name}[joint {joint}] = {value!r}: must be > 0"
+                    )
+        for name in _NON_NEGATIVE_FIELDS:
+            for joint, value in enumerate(getattr(self, name), start=1):
+                if not value >= 0.0:
+                    raise ValueError(
+                        f"PlantParams.{name}[joint {joint}] = {value!r}: must be >= 0"
+                    )
+        if self.g < 0.0:
+            raise ValueError(f"PlantParams.g = {self.g!r}: must be >= 0")
+        if not self.voltage_limit > 0.0:
+            raise ValueError(
+                f"PlantParams.voltage_limit = {self.voltage_limit!r}: must be > 0"
+            )
+        if self.coulomb_eps < 0.0:
+            raise ValueError(
+                f"PlantParams.coulomb_eps = {self.coulomb_eps!r}: must be >= 0 "
+                "(0 selects the exact sign function)"
+            )
+
+    def replace(self, **changes: Any) -> "PlantParams":
+        """Return a copy with the given fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the constants as a JSON-ready dict (pairs become lists)."""
+        return {
+            f.name: list(getattr(self, f.name))
+            if f.name in PER_JOINT_FIELDS
+            else getattr(self, f.name)
+            for f in dataclasses.fields(self)
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "PlantParams":
+        """Build from a dict such as :meth:`to_dict` writes; unknown keys are refused."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown plant parameter(s) {', '.join(unknown)}; "
+                f"known: {', '.join(sorted(known))}"
+            )
+        return cls(**dict(data))
+
+
+def _as_float(name: str, value: Any) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"PlantParams.{name} = {value!r}: not a number") from None
+    if not math.isfinite(number):
+        raise ValueError(f"PlantParams.{name} = {value!r}: must be finite")
+    return number
+
+
+def _as_pair(name: str, value: Any) -> Pair:
+    if isinstance(value, numbers.Real) and not isinstance(value, bool):
+        value = (value, value)
+    try:
+        items = tuple(value)
+    except TypeError:
+        raise ValueError(
+            f"PlantParams.{name} = {value!r}: give one number or a pair (joint 1, joint 2)"
+        ) from None
+    if len(items) != 2:
+        raise ValueError(
+            f"PlantParams.{name} has {len(items)} values: give one number or a pair "
+            "(joint 1, joint 2)"
+        )
+    first = _as_float(f"{name}[joint 1]", items[0])
+    second = _as_float(f"{name}[joint 2]", items[1])
+    return (first, second)
+
+
+PAPER_PLANT = PlantParams()
