@@ -114,15 +114,16 @@ def derivative(x, u1, u2, p, out):
     m1, m2 = p[_M], p[_M + 1]
     l1 = p[_LEN]
     lc1, lc2 = p[_LC], p[_LC + 1]
-    cos2 = math.cos(q2)
-    # NOTES.md: corrected eq. (4)-(6).
-    d22 = m2 * lc2 * lc2 + p[_INERTIA + 1]
-    d12 = m2 * (lc2 * lc2 + l1 * lc2 * cos2) + p[_INERTIA + 1]
-    d11 = (m1 * lc1 * lc1 + m2 * (l1 * l1 + lc2 * lc2 + 2.0 * l1 * lc2 * cos2)
+    # NOTES.md: corrected eq. (4)-(6). The grouping of the sums follows
+    # flexjoint_mj.dynamics so that both models round alike.
+    coupling = m2 * l1 * lc2 * math.cos(q2)
+    d22 = m2 * (lc2 * lc2) + p[_INERTIA + 1]
+    d12 = m2 * (lc2 * lc2) + coupling + p[_INERTIA + 1]
+    d11 = (m1 * (lc1 * lc1) + m2 * (l1 * l1 + lc2 * lc2) + 2.0 * coupling
            + p[_INERTIA] + p[_INERTIA + 1])
     # eq. (3) with h = -m2·l1·lc2·sin q2: C(q, dq)·dq.
     h = -m2 * l1 * lc2 * math.sin(q2)
-    coriolis1 = h * dq2 * dq1 + h * (dq1 + dq2) * dq2
+    coriolis1 = h * (2.0 * dq1 * dq2 + dq2 * dq2)
     coriolis2 = -h * dq1 * dq1
     # eq. (3): angles from the horizontal.
     g = p[_G]
