@@ -1,0 +1,473 @@
+"""Closed-loop scenarios of the paper's section 7, as data in a registry.
+
+A :class:`Scenario` fixes what a closed-loop run needs besides the plant and the
+controller: the reference trajectory, the initial link angles (the arm starts at
+rest with relaxed springs), the duration and the control period. Each scenario
+is registered next to its definition with :func:`register`; command lines take
+their ``--scenario`` choices from :func:`scenario_names`.
+
+References are small frozen callables, vectorised over time: ``reference(t)``
+returns ``(q_ref, dq_ref, ddq_ref)``, each of shape ``t.shape + (2,)`` in rad,
+rad/s and rad/s². Each joint's path is one of :class:`ConstantPath`,
+:class:`SinePath` or :class:`MinimumJerkPath`, and :class:`JointReference`
+pairs two of them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+from typing import Callable, Mapping
+
+import numpy as np
+
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.signals import as_finite, sampled_pair, whole_periods
+
+__all__ = [
+    "ConstantPath",
+    "SinePath",
+    "MinimumJerkPath",
+    "JointReference",
+    "Scenario",
+    "SCENARIOS",
+    "register",
+    "get_scenario",
+    "scenario_names",
+    "with_duration",
+]
+
+Reference = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+@dataclasses.dataclass(frozen=True)
+class ConstantPath:
+    """A joint held at one angle: ``q = value``, zero velocity and acceleration.
+
+    Attributes
+    ----------
+    value : float
+        The angle, rad.
+    """
+
+    value: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "value", as_finite("ConstantPath.value", self.value))
+
+    def __call__(self, t):
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        t = np.asarray(t, dtype=float)
+        zero = np.zeros(t.shape)
+        return zero + self.value, zero, zero.copy()
+
+
+@dataclasses.dataclass(frozen=True)
+class SinePath:
+    """A sinusoid ``q = offset + amplitude * sin(omega * t + phase)``.
+
+    Attributes
+    ----------
+    amplitude : float
+        Amplitude, rad.
+    omega : float
+        Angular frequency, rad/s.
+    phase : float
+        Phase at t = 0, rad.
+    offset : float
+        Mean angle, rad.
+    """
+
+    amplitude: float = 1.0
+    omega: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = as_finite(f"SinePath.{field.name}", getattr(self, field.name))
+            object.__setattr__(self, field.name, value)
+
+    def __call__(self, t):
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        angle = self.omega * np.asarray(t, dtype=float) + self.phase
+        sine, cosine = np.sin(angle), np.cos(angle)
+        return (
+            self.offset + self.amplitude * sine,
+            self.amplitude * self.omega * cosine,
+            -self.amplitude * self.omega**2 * sine,
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class MinimumJerkPath:
+    """Rest-to-rest minimum-jerk moves through knots, holding before and after.
+
+    Between consecutive knots ``(t_j, p_j)`` and ``(t_{j+1}, p_{j+1})`` the angle
+    follows the quintic ``p_j + (p_{j+1} - p_j) * (10 s³ - 15 s⁴ + 6 s⁵)`` with
+    ``s = (t - t_j) / (t_{j+1} - t_j)``, which starts and ends with zero velocity
+    and zero acceleration; equal neighbouring positions make a hold. Position,
+    velocity and acceleration are therefore continuous everywhere, and on a move
+    of size ``Δ`` over ``T`` seconds the peak speed is ``1.875 |Δ| / T`` and the
+    peak acceleration ``(10 / sqrt(3)) |Δ| / T²``. Before the first knot the path
+    holds ``p_0``, after the last it holds the last position.
+
+    Attributes
+    ----------
+    times_s : tuple of float
+        Knot times, s, strictly increasing, at least two.
+    positions_rad : tuple of float
+        Angle at each knot, rad.
+    """
+
+    times_s: tuple[float, ...]
+    positions_rad: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        times = tuple(as_finite("MinimumJerkPath.times_s", v) for v in self.times_s)
+        positions = tuple(as_finite("MinimumJerkPath.positions_rad", v) for v in self.positions_rad)
+        if len(times) < 2:
+            raise ValueError(
+                f"MinimumJerkPath.times_s has {len(times)} knot(s): give at least two"
+            )
+        if len(positions) != len(times):
+            raise ValueError(
+                f"MinimumJerkPath has {len(times)} knot times but {len(positions)} "
+                "positions: give one position per knot"
+            )
+        if any(later <= earlier for earlier, later in zip(times, times[1:])):
+            raise ValueError(
+                f"MinimumJerkPath.times_s = {times!r}: knot times must be strictly increasing"
+            )
+        object.__setattr__(self, "times_s", times)
+        object.__setattr__(self, "positions_rad", positions)
+
+    def __call__(self, t):
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        t = np.asarray(t, dtype=float)
+        knots = np.asarray(self.times_s)
+        positions = np.asarray(self.positions_rad)
+        segment = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, len(knots) - 2)
+        start = knots[segment]
+        span = knots[segment + 1] - start
+        step = positions[segment + 1] - positions[segment]
+        # Clipping s to [0, 1] turns the first and last segments into the holds
+        # before and after the knots: the quintic's derivatives vanish there.
+        s = np.clip((t - start) / span, 0.0, 1.0)
+        s2 = s * s
+        q = positions[segment] + step * s2 * s * (10.0 - 15.0 * s + 6.0 * s2)
+        dq = step / span * s2 * (30.0 - 60.0 * s + 30.0 * s2)
+        ddq = step / span**2 * s * (60.0 - 180.0 * s + 120.0 * s2)
+        return q, dq, ddq
+
+
+@dataclasses.dataclass(frozen=True)
+class JointReference:
+    """The reference of both joints, one path per joint.
+
+    Attributes
+    ----------
+    joint1, joint2 : callable
+        Paths ``path(t) -> (q, dq, ddq)`` of joint 1 and joint 2, each returning
+        arrays of ``t``'s shape (rad, rad/s, rad/s²).
+    """
+
+    joint1: Callable
+    joint2: Callable
+
+    def __call__(self, t):
+        """Return ``(q_ref, dq_ref, ddq_ref)`` at the times ``t`` (s), each ``t.shape + (2,)``.
+
+        Units are rad, rad/s and rad/s².
+        """
+        first, second = self.joint1(t), self.joint2(t)
+        return tuple(np.stack([a, b], axis=-1) for a, b in zip(first, second))
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A closed-loop experiment: reference, initial pose, duration and control rate.
+
+    The run samples ``t_k = k * control_period_s`` for ``k = 0 .. N`` with
+    ``N = duration_s / control_period_s`` (both ends included, ``N + 1``
+    samples). The arm starts at rest at ``q0``.
+
+    Attributes
+    ----------
+    name : str
+        Registry key and command-line choice.
+    description : str
+        One or two sentences for users, naming the paper's simulation.
+    duration_s : float
+        Length of the run, s; a whole number of control periods within 1e-9
+        relative. Default 10 s (section 7).
+    control_period_s : float
+        Period over which each voltage is held, s. Default 1 ms.
+    q0 : tuple of float
+        Initial link angles, rad.
+    reference : callable
+        ``reference(t) -> (q_ref, dq_ref, ddq_ref)``, vectorised over ``t`` (s),
+        each ``t.shape + (2,)`` in rad, rad/s, rad/s². Keyword only.
+    """
+
+    name: str
+    description: str
+    duration_s: float = 10.0  # s, section 7
+    control_period_s: float = 1e-3  # s
+    q0: tuple[float, float] = (0.0, 0.0)  # rad
+    reference: Reference = dataclasses.field(kw_only=True)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"Scenario.name = {self.name!r}: give a non-empty string")
+        if not callable(self.reference):
+            raise ValueError(
+                f"Scenario {self.name!r}: reference = {self.reference!r} is not callable; "
+                "give reference(t) -> (q_ref, dq_ref, ddq_ref)"
+            )
+        period = as_finite(f"Scenario {self.name!r}: control_period_s", self.control_period_s)
+        if not period > 0.0:
+            raise ValueError(f"Scenario {self.name!r}: control_period_s = {period!r} must be > 0 s")
+        duration = as_finite(f"Scenario {self.name!r}: duration_s", self.duration_s)
+        if not duration > 0.0:
+            raise ValueError(f"Scenario {self.name!r}: duration_s = {duration!r} must be > 0 s")
+        try:
+            whole_periods("duration_s", duration, period)
+        except ValueError as error:
+            raise ValueError(f"Scenario {self.name!r}: {error}") from None
+        try:
+            q0 = tuple(float(v) for v in self.q0)
+        except (TypeError, ValueError):
+            raise ValueError(f"Scenario {self.name!r}: q0 = {self.q0!r} must be two angles, rad") from None
+        if len(q0) != 2 or not all(math.isfinite(v) for v in q0):
+            raise ValueError(f"Scenario {self.name!r}: q0 = {self.q0!r} must be two finite angles, rad")
+        object.__setattr__(self, "duration_s", duration)
+        object.__setattr__(self, "control_period_s", period)
+        object.__setattr__(self, "q0", q0)
+        self._check_reference_shape()
+
+    def _check_reference_shape(self) -> None:
+        probe = np.array([0.0, self.duration_s])
+        result = self.reference(probe)
+        if len(result) != 3 or any(np.shape(part) != (2, 2) for part in result):
+            raise ValueError(
+                f"Scenario {self.name!r}: reference(t) must return (q_ref, dq_ref, ddq_ref) "
+                f"of shape t.shape + (2,); for t of shape (2,) it returned shapes "
+                f"{[np.shape(part) for part in result]}"
+            )
+
+    @property
+    def n_steps(self) -> int:
+        """Number of control periods ``N`` in the run (the run has ``N + 1`` samples)."""
+        return whole_periods("duration_s", self.duration_s, self.control_period_s)
+
+    def sample_times(self) -> np.ndarray:
+        """Return the sample times ``t_k = k * control_period_s``, ``k = 0 .. N``, s, shape (N + 1,)."""
+        return np.arange(self.n_steps + 1) * self.control_period_s
+
+    def delay_steps(self, delay_s: float) -> int:
+        """Return a feedback delay in control periods, checked against this scenario.
+
+        Parameters
+        ----------
+        delay_s : float
+            Transport delay, s: >= 0, a whole number of control periods within
+            1e-9 relative, and shorter than the run.
+
+        Returns
+        -------
+        int
+            ``delay_s / control_period_s``.
+
+        Raises
+        ------
+        ValueError
+            If the delay is negative, not whole periods, or not shorter than the run
+            (the controller would then never see a measurement after t = 0).
+        """
+        steps = whole_periods("delay_s", delay_s, self.control_period_s)
+        if steps >= self.n_steps:
+            raise ValueError(
+                f"delay_s = {delay_s!r} is not shorter than the run ({self.duration_s!r} s); "
+                "the controller would never see a measurement after t = 0"
+            )
+        return steps
+
+    def sampled_reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the sample times and the reference at each of them.
+
+        Returns
+        -------
+        time_s : ndarray, shape (N + 1,)
+            ``t_k = k * control_period_s``, s.
+        q_ref, dq_ref : ndarray, shape (N + 1, 2)
+            Reference angles (rad) and velocities (rad/s) at ``time_s``.
+
+        Raises
+        ------
+        ValueError
+            If the reference is not finite at every sample time.
+        """
+        time_s = self.sample_times()
+        q_ref, dq_ref, _ = self.reference(time_s)
+        rows = time_s.shape[0]
+        return (time_s,
+                sampled_pair(f"scenario {self.name!r}: q_ref", q_ref, rows),
+                sampled_pair(f"scenario {self.name!r}: dq_ref", dq_ref, rows))
+
+    def initial_state(self, params: PlantParams | None = None) -> np.ndarray:
+        """Return the plant state at rest at ``q0``, shape (10,).
+
+        Links at ``q0``, springs relaxed (rotor angles ``q0 / r``), zero velocities
+        and currents, in the state order
+        ``[q1, q2, qm1, qm2, dq1, dq2, dqm1, dqm2, i1, i2]``.
+
+        Parameters
+        ----------
+        params : PlantParams, optional
+            Plant constants; only the gear ratios ``r`` are used. Default
+            ``PAPER_PLANT``.
+
+        Returns
+        -------
+        ndarray, shape (10,)
+            The initial state (rad, rad/s, A).
+        """
+        params = PAPER_PLANT if params is None else params
+        q0 = np.asarray(self.q0)
+        # At rest with a relaxed spring r * qm - q = 0, i.e. qm = q / r.
+        return np.concatenate([q0, q0 / np.asarray(params.r), np.zeros(6)])
+
+
+_REGISTRY: dict[str, Scenario] = {}
+
+SCENARIOS: Mapping[str, Scenario] = types.MappingProxyType(_REGISTRY)
+"""Read-only view of the registered scenarios, by name, in registration order."""
+
+
+def register(scenario: Scenario) -> Scenario:
+    """Add a scenario to :data:`SCENARIOS` and return it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario; its name must not be registered yet.
+
+    Returns
+    -------
+    Scenario
+        The same scenario, so that a definition can read
+        ``SETPOINT = register(Scenario(...))``.
+
+    Raises
+    ------
+    ValueError
+        If it is not a Scenario or its name is taken.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"register() takes a Scenario, not {type(scenario).__name__}")
+    if scenario.name in _REGISTRY:
+        raise ValueError(
+            f"a scenario named {scenario.name!r} is already registered; choose another name"
+        )
+    _REGISTRY[scenario.name] = scenario
+    return scenario
+
+
+def get_scenario(name: str) -> Scenario:
+    """Return the registered scenario called ``name``.
+
+    Raises
+    ------
+    ValueError
+        If no scenario has that name; the message lists the known names.
+    """
+    try:
+        return _REGISTRY[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown scenario {name!r}; known scenarios: {', '.join(scenario_names())}"
+        ) from None
+
+
+def scenario_names() -> tuple[str, ...]:
+    """Return the names of the registered scenarios, in registration order."""
+    return tuple(_REGISTRY)
+
+
+def with_duration(scenario: Scenario, seconds: float) -> Scenario:
+    """Return a copy of ``scenario`` that lasts ``seconds``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario to copy.
+    seconds : float
+        The new duration, s: finite, > 0 and a whole number of the scenario's
+        control periods within 1e-9 relative.
+
+    Returns
+    -------
+    Scenario
+        The copy; everything but the duration is unchanged.
+
+    Raises
+    ------
+    ValueError
+        If the duration is not valid.
+    """
+    return dataclasses.replace(scenario, duration_s=seconds)
+
+
+# --- The paper's scenarios -------------------------------------------------------
+
+SETPOINT = register(Scenario(
+    name="setpoint",
+    description=(
+        "Simulation 1: a 1 rad set point on both joints from rest at q = 0 for 10 s "
+        "(the paper's value is lost; 1 rad chosen)."
+    ),
+    q0=(0.0, 0.0),
+    reference=JointReference(ConstantPath(1.0), ConstantPath(1.0)),  # NOTES.md, Sim 1
+))
+
+# Simulation 2's trajectory (Fig. 7) is lost; this one stands in for it. Each
+# joint makes minimum-jerk moves between holds, rest to rest, from q = 0:
+#   joint 1: hold 0 to 0.5 s; 0 -> 0.8 rad over 0.5-2.5 s; hold to 3.5 s;
+#            0.8 -> 0.2 rad over 3.5-5.0 s; hold to 6.0 s; 0.2 -> 1.0 rad over
+#            6.0-8.0 s; hold to 10 s.
+#   joint 2: hold 0 to 1.0 s; 0 -> -0.5 rad over 1.0-2.5 s; hold to 4.0 s;
+#            -0.5 -> 0.6 rad over 4.0-6.5 s; hold to 7.5 s; 0.6 -> 0.3 rad over
+#            7.5-9.0 s; hold to 10 s.
+# Peak link speeds are 0.75 rad/s (joint 1) and 0.825 rad/s (joint 2), inside the
+# 1 rad/s kept well below what ±40 V allows (about 3 rad/s: 40 V / Kb / gear).
+_TRACKING_JOINT1 = MinimumJerkPath(
+    times_s=(0.5, 2.5, 3.5, 5.0, 6.0, 8.0),
+    positions_rad=(0.0, 0.8, 0.8, 0.2, 0.2, 1.0),
+)
+_TRACKING_JOINT2 = MinimumJerkPath(
+    times_s=(1.0, 2.5, 4.0, 6.5, 7.5, 9.0),
+    positions_rad=(0.0, -0.5, -0.5, 0.6, 0.6, 0.3),
+)
+
+TRACKING = register(Scenario(
+    name="tracking",
+    description=(
+        "Simulation 2: minimum-jerk moves with holds, different on each joint "
+        "(joint 1: 0 -> 0.8 -> 0.2 -> 1.0 rad, joint 2: 0 -> -0.5 -> 0.6 -> 0.3 rad), "
+        "peak speed below 1 rad/s, from rest at q = 0 for 10 s (stands in for the lost Fig. 7)."
+    ),
+    q0=(0.0, 0.0),
+    reference=JointReference(_TRACKING_JOINT1, _TRACKING_JOINT2),
+))
+
+SINE = register(Scenario(
+    name="sine",
+    description=(
+        "Eq. (59): θd = sin t on both joints, starting at rest at θ(0) = 1 rad with "
+        "relaxed springs, for 10 s."
+    ),
+    q0=(1.0, 1.0),  # rad, eq. (59)
+    reference=JointReference(SinePath(), SinePath()),  # eq. (59): sin t
+))
