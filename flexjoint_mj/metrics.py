@@ -1,0 +1,443 @@
+"""Performance measures of closed-loop runs: MRSE, step-response figures, voltages, oscillation.
+
+The array functions are pure numpy and batch-friendly: signals have shape
+``(..., N + 1, 2)`` (leading batch axes, then the ``N + 1`` samples, then the
+two joints), sample times have shape ``(N + 1,)`` and are shared by the batch,
+and results keep the leading axes. The batched closed-loop simulator and
+:func:`compute_metrics` (for one :class:`~flexjoint_mj.trajectory.Trajectory`)
+both go through :func:`metric_arrays`, so every path computes the same numbers.
+
+A run that diverged carries NaN samples; every measure of it is then NaN, never
+an average over the samples that happen to be finite.
+
+Definitions used throughout (per joint, ``e = q_ref - q``):
+
+- *step*: ``Δ = q_ref(t_N) - q(t_0)``, from the initial angle to the final
+  reference value;
+- *overshoot*: ``max(0, max_k sign(Δ) * (q_k - q_ref(t_N)))`` in rad, and as a
+  percentage of ``|Δ|``; NaN when ``Δ = 0``;
+- *settling time*: the earliest sample time after which ``|e| <= 0.02 |Δ|`` at
+  every remaining sample (2 % band); NaN when the last sample is outside the band
+  or ``Δ = 0``;
+- *steady-state error*: mean of ``|e|`` over the samples of the last second,
+  ``t_k >= t_N - 1 s``;
+- *peak* and *RMS voltage*: over the ``N`` held control periods (rows ``0 .. N-1``,
+  the last row only repeats the one before), so the RMS is the exact time-RMS of
+  the piecewise-constant voltage;
+- *oscillation*: the number of sign changes of the velocity error
+  ``dq_ref - dq`` with a dead band of 0.01 rad/s, and of the voltage with a dead
+  band of 0.1 V: a change counts when the signal goes from above ``+band`` to
+  below ``-band`` or back, values inside the band keep the previous sign. The
+  band keeps numerical chatter about zero (e.g. the smoothed Coulomb friction's
+  slow creep) from counting as oscillation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "MetricSettings",
+    "Metrics",
+    "mrse",
+    "max_abs_error",
+    "overshoot",
+    "settling_time",
+    "steady_state_error",
+    "peak_voltage",
+    "rms_voltage",
+    "sign_changes",
+    "metric_arrays",
+    "compute_metrics",
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricSettings:
+    """Thresholds of the metrics that are not fixed by their definition.
+
+    Attributes
+    ----------
+    band_fraction : float
+        Settling band as a fraction of the step (default 0.02, the usual 2 %).
+    steady_window_s : float
+        Length of the final window of the steady-state error, s (default 1 s).
+    rate_dead_band : float
+        Dead band of the velocity-error sign changes, rad/s (default 0.01).
+    voltage_dead_band : float
+        Dead band of the voltage sign changes, V (default 0.1, a quarter of a
+        percent of the 40 V limit).
+    """
+
+    band_fraction: float = 0.02
+    steady_window_s: float = 1.0  # s
+    rate_dead_band: float = 1e-2  # rad/s
+    voltage_dead_band: float = 0.1  # V
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"MetricSettings.{field.name} = {value!r}: not a number") from None
+            if not (math.isfinite(number) and number > 0.0):
+                raise ValueError(
+                    f"MetricSettings.{field.name} = {value!r}: must be finite and > 0"
+                )
+            object.__setattr__(self, field.name, number)
+
+
+def _signal(name: str, value) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.ndim < 2 or array.shape[-1] != 2 or array.shape[-2] < 2:
+        raise ValueError(
+            f"{name} has shape {array.shape}; expected (..., N + 1, 2) with at least two samples"
+        )
+    return array
+
+
+def _times(time_s, samples: int) -> np.ndarray:
+    time_s = np.asarray(time_s, dtype=float)
+    if time_s.shape != (samples,):
+        raise ValueError(
+            f"time_s has shape {time_s.shape}; expected ({samples},), one time per sample"
+        )
+    return time_s
+
+
+def _any_nan(signal: np.ndarray) -> np.ndarray:
+    return np.isnan(signal).any(axis=-2)
+
+
+def mrse(error):
+    """Return the mean root squared error of eq. (22) over all samples, rad.
+
+    ``MRSE = mean_k sqrt(e1(k)² + e2(k)²)``, the mean taken over all ``N + 1``
+    samples.
+
+    Parameters
+    ----------
+    error : array_like, shape (..., N + 1, 2)
+        Tracking errors ``q_ref - q`` of both joints, rad.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        The MRSE of each run, rad; NaN if a sample is NaN.
+    """
+    error = _signal("error", error)
+    return np.mean(np.hypot(error[..., 0], error[..., 1]), axis=-1)
+
+
+def max_abs_error(error):
+    """Return the largest absolute error of each joint, rad.
+
+    Parameters
+    ----------
+    error : array_like, shape (..., N + 1, 2)
+        Tracking errors, rad.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``max_k |e(k)|`` per joint; NaN if a sample is NaN.
+    """
+    error = _signal("error", error)
+    return np.max(np.abs(error), axis=-2)
+
+
+def overshoot(q, step):
+    """Return the overshoot of each joint past its final reference value, rad and %.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., N + 1, 2)
+        Link angles, rad.
+    step : tuple of array_like
+        ``(q_initial, q_final)``, each of shape (..., 2): the initial angle and the
+        final reference value, rad.
+
+    Returns
+    -------
+    overshoot_rad : ndarray, shape (..., 2)
+        ``max(0, max_k sign(Δ) (q_k - q_final))`` with ``Δ = q_final - q_initial``,
+        rad; NaN where ``Δ = 0`` or a sample is NaN.
+    overshoot_pct : ndarray, shape (..., 2)
+        The same as a percentage of ``|Δ|``.
+    """
+    q = _signal("q", q)
+    q_initial, q_final = (np.asarray(part, dtype=float) for part in step)
+    delta = q_final - q_initial
+    direction = np.sign(delta)[..., None, :]
+    beyond = np.max(direction * (q - q_final[..., None, :]), axis=-2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        amount = np.where(delta != 0.0, np.maximum(beyond, 0.0), np.nan)
+        # np.maximum keeps NaN, so a diverged run stays NaN.
+        amount = np.where(np.isnan(beyond), np.nan, amount)
+        percent = 100.0 * amount / np.abs(delta)
+    return amount, percent
+
+
+def settling_time(time_s, error, step_size, band_fraction=0.02):
+    """Return the time after which each joint's error stays inside the settling band, s.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (N + 1,)
+        Sample times, s.
+    error : array_like, shape (..., N + 1, 2)
+        Tracking errors, rad.
+    step_size : array_like, shape (..., 2)
+        Size of the step ``Δ``, rad; the band is ``band_fraction * |Δ|``.
+    band_fraction : float
+        Band as a fraction of the step (default 0.02).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        The earliest sample time ``t_j`` with ``|e_k| <= band`` for every
+        ``k >= j``, s; NaN if the last sample is outside the band, ``Δ = 0``, or a
+        sample is NaN.
+    """
+    error = _signal("error", error)
+    time_s = _times(time_s, error.shape[-2])
+    band = band_fraction * np.abs(np.asarray(step_size, dtype=float))
+    # A NaN error compares False, so it counts as outside the band.
+    outside = ~(np.abs(error) <= band[..., None, :])
+    samples = error.shape[-2]
+    index = np.arange(samples)[:, None]
+    first_settled = np.max(np.where(outside, index, -1), axis=-2) + 1
+    settled = (first_settled < samples) & (band > 0.0)
+    return np.where(settled, time_s[np.minimum(first_settled, samples - 1)], np.nan)
+
+
+def steady_state_error(time_s, error, window_s=1.0):
+    """Return the mean absolute error of each joint over the final window, rad.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (N + 1,)
+        Sample times, s.
+    error : array_like, shape (..., N + 1, 2)
+        Tracking errors, rad.
+    window_s : float
+        Window length, s (> 0); the samples with ``t_k >= t_N - window_s`` count
+        (to 1e-9 relative, so that the sample at exactly ``t_N - window_s`` is in).
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``mean |e_k|`` over the window; NaN if a sample is NaN.
+    """
+    error = _signal("error", error)
+    time_s = _times(time_s, error.shape[-2])
+    if not (math.isfinite(window_s) and window_s > 0.0):
+        raise ValueError(f"window_s = {window_s!r}: the steady-state window must be > 0 s")
+    in_window = time_s >= time_s[-1] - window_s * (1.0 + 1e-9)
+    return np.mean(np.abs(error[..., in_window, :]), axis=-2)
+
+
+def _held_periods(voltage) -> np.ndarray:
+    voltage = _signal("voltage", voltage)
+    return voltage[..., :-1, :]
+
+
+def peak_voltage(voltage):
+    """Return the largest absolute voltage of each motor over the held periods, V.
+
+    Parameters
+    ----------
+    voltage : array_like, shape (..., N + 1, 2)
+        Voltage over each control period (last row a repeat), V.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``max |u|`` over rows ``0 .. N-1``; NaN if one is NaN.
+    """
+    return np.max(np.abs(_held_periods(voltage)), axis=-2)
+
+
+def rms_voltage(voltage):
+    """Return the time-RMS voltage of each motor, V.
+
+    Parameters
+    ----------
+    voltage : array_like, shape (..., N + 1, 2)
+        Voltage over each control period (last row a repeat), V.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``sqrt(mean u²)`` over rows ``0 .. N-1`` (equal periods, so this is the RMS
+        over time of the held voltage); NaN if one is NaN.
+    """
+    held = _held_periods(voltage)
+    return np.sqrt(np.mean(held * held, axis=-2))
+
+
+def sign_changes(signal, dead_band):
+    """Return how many times each joint's signal changes sign, with a dead band.
+
+    The signal is read as +1 above ``+dead_band``, -1 below ``-dead_band`` and
+    "unchanged" in between; a change is a move from +1 to -1 or back.
+
+    Parameters
+    ----------
+    signal : array_like, shape (..., N + 1, 2)
+        The signal (any unit).
+    dead_band : float
+        Half-width of the band around zero, in the signal's unit (> 0).
+
+    Returns
+    -------
+    ndarray of float, shape (..., 2)
+        The number of sign changes (whole numbers); NaN if a sample is NaN.
+    """
+    signal = _signal("signal", signal)
+    if not (math.isfinite(dead_band) and dead_band > 0.0):
+        raise ValueError(f"dead_band = {dead_band!r}: must be finite and > 0")
+    sign = np.where(signal > dead_band, 1, 0) - np.where(signal < -dead_band, 1, 0)
+    samples = signal.shape[-2]
+    index = np.where(sign != 0, np.arange(samples)[:, None], -1)
+    # Carry the last decided sign forward across the dead band.
+    last_decided = np.maximum.accumulate(index, axis=-2)
+    held = np.take_along_axis(sign, np.maximum(last_decided, 0), axis=-2)
+    held = np.where(last_decided >= 0, held, 0)
+    changes = np.sum(held[..., 1:, :] * held[..., :-1, :] < 0, axis=-2)
+    return np.where(_any_nan(signal), np.nan, changes.astype(float))
+
+
+def metric_arrays(time_s, q_ref, dq_ref, q, dq, voltage, settings=None) -> dict[str, np.ndarray]:
+    """Return every metric of a batch of runs as arrays keyed by metric name.
+
+    Parameters
+    ----------
+    time_s : array_like, shape (N + 1,)
+        Sample times, s.
+    q_ref, dq_ref : array_like, shape (..., N + 1, 2)
+        Reference angles (rad) and velocities (rad/s).
+    q, dq : array_like, shape (..., N + 1, 2)
+        Link angles (rad) and velocities (rad/s).
+    voltage : array_like, shape (..., N + 1, 2)
+        Voltage applied to the plant over each control period (last row a
+        repeat), V.
+    settings : MetricSettings, optional
+        Thresholds; default ``MetricSettings()``.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``mrse`` (...), and per joint (..., 2): ``max_abs_error``, ``overshoot``
+        (%), ``overshoot_rad``, ``settling_time_s``, ``steady_state_error``,
+        ``peak_voltage``, ``rms_voltage``, ``oscillation`` (velocity-error sign
+        changes) and ``voltage_sign_changes``. The module docstring defines each.
+    """
+    settings = MetricSettings() if settings is None else settings
+    q_ref, dq_ref = _signal("q_ref", q_ref), _signal("dq_ref", dq_ref)
+    q, dq = _signal("q", q), _signal("dq", dq)
+    error = q_ref - q
+    q_initial, q_final = q[..., 0, :], q_ref[..., -1, :]
+    overshoot_rad, overshoot_pct = overshoot(q, (q_initial, q_final))
+    return {
+        "mrse": mrse(error),
+        "max_abs_error": max_abs_error(error),
+        "overshoot": overshoot_pct,
+        "overshoot_rad": overshoot_rad,
+        "settling_time_s": settling_time(time_s, error, q_final - q_initial,
+                                         settings.band_fraction),
+        "steady_state_error": steady_state_error(time_s, error, settings.steady_window_s),
+        "peak_voltage": peak_voltage(voltage),
+        "rms_voltage": rms_voltage(voltage),
+        "oscillation": sign_changes(dq_ref - dq, settings.rate_dead_band),
+        "voltage_sign_changes": sign_changes(voltage, settings.voltage_dead_band),
+    }
+
+
+def _pair(values) -> tuple[float, float]:
+    return (float(values[0]), float(values[1]))
+
+
+def _json_number(value: float) -> float | None:
+    return value if math.isfinite(value) else None
+
+
+@dataclasses.dataclass(frozen=True)
+class Metrics:
+    """The metrics of one run (see the module docstring for each definition).
+
+    Attributes
+    ----------
+    mrse : float
+        Eq. (22) over the N + 1 samples, rad.
+    max_abs_error : tuple of float
+        Per joint, rad.
+    overshoot : tuple of float
+        Per joint, % of the step.
+    overshoot_rad : tuple of float
+        Per joint, rad.
+    settling_time_s : tuple of float
+        Per joint, s (2 % band; NaN when it never settles).
+    steady_state_error : tuple of float
+        Per joint, mean |e| over the last second, rad.
+    peak_voltage, rms_voltage : tuple of float
+        Per motor, applied voltage, V.
+    oscillation : tuple of float
+        Per joint, sign changes of the velocity error (dead band 0.01 rad/s).
+    voltage_sign_changes : tuple of float
+        Per motor, sign changes of the applied voltage (dead band 0.1 V).
+    diverged : bool
+        The run stopped early; every other value is then NaN.
+    """
+
+    mrse: float
+    max_abs_error: tuple[float, float]
+    overshoot: tuple[float, float]
+    overshoot_rad: tuple[float, float]
+    settling_time_s: tuple[float, float]
+    steady_state_error: tuple[float, float]
+    peak_voltage: tuple[float, float]
+    rms_voltage: tuple[float, float]
+    oscillation: tuple[float, float]
+    voltage_sign_changes: tuple[float, float]
+    diverged: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the metrics as a JSON-ready dict; NaN and infinities become None."""
+        result: dict[str, Any] = {}
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, tuple):
+                result[field.name] = [_json_number(v) for v in value]
+            elif isinstance(value, bool):
+                result[field.name] = value
+            else:
+                result[field.name] = _json_number(value)
+        return result
+
+
+def compute_metrics(trajectory, settings=None) -> Metrics:
+    """Return the metrics of one closed-loop run.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+        The run's record; its applied ``voltage`` is used.
+    settings : MetricSettings, optional
+        Thresholds; default ``MetricSettings()``.
+
+    Returns
+    -------
+    Metrics
+        The run's metrics, computed by :func:`metric_arrays`.
+    """
+    arrays = metric_arrays(trajectory.time_s, trajectory.q_ref, trajectory.dq_ref,
+                           trajectory.q, trajectory.dq, trajectory.voltage, settings)
+    values = {name: (float(value) if value.ndim == 0 else _pair(value))
+              for name, value in arrays.items()}
+    return Metrics(diverged=bool(trajectory.diverged), **values)
