@@ -1,0 +1,207 @@
+"""The per-step closed loop: a plant, a controller and a scenario make a trajectory.
+
+:func:`run` drives any plant with the package's plant interface
+(``reset(x0) -> state``, ``step(u) -> state``, ``control_period``) with any
+controller ``controller(q_ref, dq_ref, q, dq) -> u`` through one scenario, with
+the paper's optional disturbance (Simulation 4) and transport delay
+(Simulation 5), and returns a :class:`~flexjoint_mj.trajectory.Trajectory`.
+
+Timing: samples sit at ``t_k = k * Tc`` for ``k = 0 .. N``. At each step
+``k = 0 .. N-1`` the controller receives the reference at ``t_k`` and the
+measurement ``(q, dq)`` of ``t_{k-n}`` (``n`` the delay in control periods, the
+initial measurement while ``k < n``); its voltage plus the disturbance at
+``t_k`` is held by the plant over ``[t_k, t_{k+1})``. The disturbance is added
+to the controller's (already ±40 V limited) voltage, and the plant's own ±40 V
+limit then applies to the sum: ``u_plant = clip(u_ctrl + d, ±40)``; the motor
+never sees more than its limit (section 7).
+
+The loop itself is kept lean, since a 10 s run is 10,000 Python-level steps:
+the reference and disturbance are evaluated for every sample before it starts,
+the records are preallocated, and the fuzzy inputs (when the controller offers
+``scaled_inputs``) are computed afterwards in one vectorised call.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.signals import DelayLine, disturbance_samples
+from flexjoint_mj.trajectory import Trajectory
+
+__all__ = ["run", "DIVERGENCE_NORM"]
+
+DIVERGENCE_NORM = 1e6
+"""A state whose Euclidean norm exceeds this (mixed units: rad, rad/s, A) has diverged.
+
+A physically bounded run stays far below it: the ±40 V limit caps rotor speeds
+near 150 rad/s and currents at 25 A, so even a link spinning for the whole of a
+long run keeps the norm in the thousands, while a numerically unstable
+integration overflows within a few steps.
+"""
+
+_MEASURED_COLUMNS = [0, 1, 4, 5]  # q1, q2, dq1, dq2 in the state order
+
+
+def _resolve_params(plant, params) -> PlantParams:
+    if params is not None:
+        return params
+    own = getattr(plant, "params", None)
+    return own if isinstance(own, PlantParams) else PAPER_PLANT
+
+
+def _check_period(plant, scenario) -> None:
+    period = getattr(plant, "control_period", None)
+    if period is None:
+        raise ValueError(
+            f"{type(plant).__name__} has no control_period attribute; the closed loop "
+            "needs a plant that holds each voltage for one control period"
+        )
+    if not math.isclose(float(period), scenario.control_period_s, rel_tol=1e-9, abs_tol=0.0):
+        raise ValueError(
+            f"the plant's control_period ({period!r} s) differs from scenario "
+            f"{scenario.name!r}'s control_period_s ({scenario.control_period_s!r} s); "
+            "build the plant with the scenario's control period"
+        )
+
+
+def run(plant, controller, scenario, *, disturbance=None, delay_s=0.0, params=None) -> Trajectory:
+    """Run one closed loop through a scenario and return its trajectory.
+
+    Parameters
+    ----------
+    plant : plant
+        An object with ``reset(x0) -> state``, ``step(u) -> state`` (which limits
+        ``u`` to ±voltage_limit and holds it for one control period) and
+        ``control_period`` (s), equal to the scenario's. It is reset to the
+        scenario's initial state.
+    controller : callable
+        ``controller(q_ref, dq_ref, q, dq) -> u`` with arrays of shape (2,) in rad
+        and rad/s, returning two voltages (V) already limited to ±voltage_limit.
+        If it has ``scaled_inputs(q_ref, dq_ref, q, dq) -> x`` of shape
+        ``(..., 2, 2)``, the fuzzy inputs are recorded (computed after the run).
+    scenario : Scenario
+        Reference, initial angles, duration and control period.
+    disturbance : Disturbance, optional
+        A voltage added to the controller's on both motors (anything with
+        ``voltage(t) -> (..., 2)`` in V); the plant's limit then applies to the sum.
+    delay_s : float
+        Transport delay of the measurement, s (>= 0, a whole number of control
+        periods, shorter than the run). Default 0.
+    params : PlantParams, optional
+        Constants for the initial state (gear ratios) and for the recorded
+        applied voltage (``voltage_limit``). Default: the plant's ``params``
+        attribute if it has one, else ``PAPER_PLANT``.
+
+    Returns
+    -------
+    Trajectory
+        The ``N + 1`` samples of the run. If the state turns non-finite or its norm
+        exceeds :data:`DIVERGENCE_NORM`, or the controller returns a non-finite
+        voltage, the run stops there: ``diverged`` is True, ``meta["stop_reason"]``
+        says why and when, and every later row is NaN.
+
+    Raises
+    ------
+    ValueError
+        If the control periods differ, the delay is invalid or not shorter than
+        the run, or the reference, disturbance or initial state is malformed.
+    """
+    _check_period(plant, scenario)
+    period = scenario.control_period_s
+    steps = scenario.n_steps
+    delay_steps = scenario.delay_steps(delay_s)
+    params = _resolve_params(plant, params)
+    rows = steps + 1
+
+    time_s, q_ref, dq_ref = scenario.sampled_reference()
+    added = disturbance_samples(disturbance, time_s)
+
+    x = np.array(plant.reset(scenario.initial_state(params)), dtype=float)
+    if x.shape != (10,) or not np.all(np.isfinite(x)):
+        raise ValueError(
+            f"{type(plant).__name__}.reset returned a state of shape {x.shape}; "
+            "expected 10 finite values in the package's state order"
+        )
+    state = np.full((rows, 10), np.nan)
+    seen = np.full((rows, 10), np.nan)
+    u_ctrl = np.full((rows, 2), np.nan)
+    state[0] = x
+    # The whole state goes through the delay line; the controller reads q and dq from it.
+    line = DelayLine(delay_s, period, x)
+    push, step = line.push, plant.step
+    q_rows, dq_rows = list(q_ref), list(dq_ref)
+    added_rows = list(added) if added is not None else None
+    limit_sq = DIVERGENCE_NORM * DIVERGENCE_NORM
+    stop_reason, stop_time = None, None
+
+    for k in range(steps):
+        y = push(x)
+        seen[k] = y
+        u = controller(q_rows[k], dq_rows[k], y[0:2], y[4:6])
+        u_ctrl[k] = u
+        u = u_ctrl[k]
+        # NaN fails every comparison, so one test catches NaN and infinities.
+        if not u.dot(u) < math.inf:
+            stop_reason = f"controller returned a non-finite voltage {u.tolist()} at t = {time_s[k]:.6g} s"
+            stop_time = float(time_s[k])
+            break
+        x = step(u + added_rows[k] if added_rows is not None else u)
+        if not x.dot(x) < limit_sq:
+            stop_reason = (
+                f"state diverged at t = {time_s[k + 1]:.6g} s (norm {math.sqrt(x.dot(x)):.3g} "
+                f"exceeds {DIVERGENCE_NORM:g} or is not finite)"
+            )
+            stop_time = float(time_s[k + 1])
+            break
+        state[k + 1] = x
+    else:
+        seen[steps] = push(x)
+        u_ctrl[steps] = u_ctrl[steps - 1]
+
+    applied = u_ctrl if added is None else u_ctrl + added
+    voltage = np.clip(applied, -params.voltage_limit, params.voltage_limit)
+    measured = seen[:, _MEASURED_COLUMNS]
+    fuzzy_inputs = _fuzzy_inputs(controller, q_ref, dq_ref, measured, seen)
+
+    meta = {
+        "scenario_description": scenario.description,
+        "duration_s": scenario.duration_s,
+        "control_period_s": period,
+        "samples": rows,
+        "delay_s": float(delay_s),
+        "delay_steps": delay_steps,
+        "disturbance": disturbance.to_dict() if hasattr(disturbance, "to_dict") else None,
+        "voltage_limit": params.voltage_limit,
+        "plant": type(plant).__name__,
+        "controller": type(controller).__name__,
+        "stop_reason": stop_reason,
+        "stop_time_s": stop_time,
+    }
+    return Trajectory(
+        time_s=time_s, q_ref=q_ref, dq_ref=dq_ref, state=state, measured=measured,
+        voltage=voltage, controller_voltage=u_ctrl, fuzzy_inputs=fuzzy_inputs,
+        scenario=scenario.name, meta=meta, diverged=stop_reason is not None,
+    )
+
+
+def _fuzzy_inputs(controller, q_ref, dq_ref, measured, seen):
+    scaled_inputs = getattr(controller, "scaled_inputs", None)
+    if scaled_inputs is None:
+        return None
+    # Rows of a run that stopped early stay NaN; only the rows the controller saw count.
+    valid = int(np.count_nonzero(~np.isnan(seen[:, 0])))
+    inputs = np.full((q_ref.shape[0], 2, 2), np.nan)
+    values = np.asarray(
+        scaled_inputs(q_ref[:valid], dq_ref[:valid], measured[:valid, 0:2], measured[:valid, 2:4]),
+        dtype=float,
+    )
+    if values.shape != (valid, 2, 2):
+        raise ValueError(
+            f"{type(controller).__name__}.scaled_inputs returned shape {values.shape}; "
+            f"expected ({valid}, 2, 2) for {valid} samples"
+        )
+    inputs[:valid] = values
+    return inputs
