@@ -145,7 +145,8 @@ def run(plant, controller, scenario, *, disturbance=None, delay_s=0.0, params=No
         u = u_ctrl[k]
         # NaN fails every comparison, so one test catches NaN and infinities.
         if not u.dot(u) < math.inf:
-            stop_reason = f"controller returned a non-finite voltage {u.tolist()} at t = {time_s[k]:.6g} s"
+            stop_reason = (f"controller returned a non-finite voltage {u.tolist()} "
+                           f"at t = {time_s[k]:.6g} s")
             stop_time = float(time_s[k])
             break
         x = step(u + added_rows[k] if added_rows is not None else u)
@@ -176,7 +177,8 @@ def run(plant, controller, scenario, *, disturbance=None, delay_s=0.0, params=No
         "disturbance": disturbance.to_dict() if hasattr(disturbance, "to_dict") else None,
         "voltage_limit": params.voltage_limit,
         "plant": type(plant).__name__,
-        "controller": type(controller).__name__,
+        # A function's own name says more than "function"; an instance has no __qualname__.
+        "controller": getattr(controller, "__qualname__", type(controller).__name__),
         "stop_reason": stop_reason,
         "stop_time_s": stop_time,
     }

@@ -55,6 +55,7 @@ import numbers
 import os
 import pathlib
 import signal
+import zipfile
 from typing import Callable, Iterator
 
 import numpy as np
@@ -313,7 +314,7 @@ def _load_checkpoint(path: pathlib.Path, settings: dict,
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
         header = json.loads(str(arrays.pop("header")))
-    except (OSError, ValueError, KeyError) as error:
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as error:
         raise ValueError(f"cannot read PSO checkpoint {str(path)!r}: {error}") from None
     if not isinstance(header, dict) or header.get("format") != _CHECKPOINT_FORMAT:
         raise ValueError(f"{str(path)!r} is not a PSO checkpoint; remove it or choose another path")
@@ -322,7 +323,7 @@ def _load_checkpoint(path: pathlib.Path, settings: dict,
             f"PSO checkpoint {str(path)!r} has version {header.get('version')!r}; "
             f"this version reads {_CHECKPOINT_VERSION}"
         )
-    saved = header["settings"]
+    saved = header.get("settings", {})
     differing = [name for name in settings if saved.get(name) != settings[name]]
     if differing:
         details = "; ".join(f"{name}: checkpoint {saved.get(name)!r}, now {settings[name]!r}"
@@ -331,18 +332,24 @@ def _load_checkpoint(path: pathlib.Path, settings: dict,
             f"PSO checkpoint {str(path)!r} was written with other settings ({details}); "
             "resume with the same settings or start afresh with another checkpoint path"
         )
-    rng.bit_generator.state = header["rng_state"]
-    return _Swarm(
-        positions=arrays["positions"],
-        velocities=arrays["velocities"],
-        pbest_x=arrays["pbest_x"],
-        pbest_cost=arrays["pbest_cost"],
-        gbest_x=arrays["gbest_x"],
-        gbest_cost=float(header["gbest_cost"]),
-        iteration=int(header["iteration"]),
-        evaluations=int(header["evaluations"]),
-        history=[float(v) for v in arrays["history"]],
-    )
+    try:
+        rng.bit_generator.state = header["rng_state"]
+        return _Swarm(
+            positions=arrays["positions"],
+            velocities=arrays["velocities"],
+            pbest_x=arrays["pbest_x"],
+            pbest_cost=arrays["pbest_cost"],
+            gbest_x=arrays["gbest_x"],
+            gbest_cost=float(header["gbest_cost"]),
+            iteration=int(header["iteration"]),
+            evaluations=int(header["evaluations"]),
+            history=[float(v) for v in arrays["history"]],
+        )
+    except (KeyError, TypeError, ValueError) as error:
+        raise ValueError(
+            f"PSO checkpoint {str(path)!r} is incomplete or damaged ({error!r}); "
+            "remove it to start afresh"
+        ) from None
 
 
 def _initial_swarm(fun, lower, upper, particles, rng) -> tuple[_Swarm, np.ndarray]:

@@ -57,7 +57,10 @@ class ConstantPath:
         object.__setattr__(self, "value", as_finite("ConstantPath.value", self.value))
 
     def __call__(self, t):
-        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape.
+
+        Units are rad, rad/s and rad/s².
+        """
         t = np.asarray(t, dtype=float)
         zero = np.zeros(t.shape)
         return zero + self.value, zero, zero.copy()
@@ -90,7 +93,10 @@ class SinePath:
             object.__setattr__(self, field.name, value)
 
     def __call__(self, t):
-        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape.
+
+        Units are rad, rad/s and rad/s².
+        """
         angle = self.omega * np.asarray(t, dtype=float) + self.phase
         sine, cosine = np.sin(angle), np.cos(angle)
         return (
@@ -144,7 +150,10 @@ class MinimumJerkPath:
         object.__setattr__(self, "positions_rad", positions)
 
     def __call__(self, t):
-        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape (rad, rad/s, rad/s²)."""
+        """Return ``(q, dq, ddq)`` at the times ``t`` (s), each of ``t``'s shape.
+
+        Units are rad, rad/s and rad/s².
+        """
         t = np.asarray(t, dtype=float)
         knots = np.asarray(self.times_s)
         positions = np.asarray(self.positions_rad)
@@ -239,9 +248,13 @@ class Scenario:
         try:
             q0 = tuple(float(v) for v in self.q0)
         except (TypeError, ValueError):
-            raise ValueError(f"Scenario {self.name!r}: q0 = {self.q0!r} must be two angles, rad") from None
+            raise ValueError(
+                f"Scenario {self.name!r}: q0 = {self.q0!r} must be two angles, rad"
+            ) from None
         if len(q0) != 2 or not all(math.isfinite(v) for v in q0):
-            raise ValueError(f"Scenario {self.name!r}: q0 = {self.q0!r} must be two finite angles, rad")
+            raise ValueError(
+                f"Scenario {self.name!r}: q0 = {self.q0!r} must be two finite angles, rad"
+            )
         object.__setattr__(self, "duration_s", duration)
         object.__setattr__(self, "control_period_s", period)
         object.__setattr__(self, "q0", q0)
@@ -263,7 +276,10 @@ class Scenario:
         return whole_periods("duration_s", self.duration_s, self.control_period_s)
 
     def sample_times(self) -> np.ndarray:
-        """Return the sample times ``t_k = k * control_period_s``, ``k = 0 .. N``, s, shape (N + 1,)."""
+        """Return the sample times ``t_k = k * control_period_s``, ``k = 0 .. N``, s.
+
+        The array has shape (N + 1,): both ends of the run are included.
+        """
         return np.arange(self.n_steps + 1) * self.control_period_s
 
     def delay_steps(self, delay_s: float) -> int:

@@ -92,7 +92,9 @@ def sampled_pair(name: str, value, rows: int) -> np.ndarray:
     """
     array = np.asarray(value, dtype=float)
     if array.shape != (rows, 2):
-        raise ValueError(f"{name} has shape {array.shape} for {rows} sample times; expected ({rows}, 2)")
+        raise ValueError(
+            f"{name} has shape {array.shape} for {rows} sample times; expected ({rows}, 2)"
+        )
     if not np.all(np.isfinite(array)):
         raise ValueError(f"{name} is not finite at every sample time")
     return array

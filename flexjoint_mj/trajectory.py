@@ -61,7 +61,9 @@ def atomic_write(path, mode: str = "wb") -> Iterator[Any]:
         raise ValueError(f"atomic_write mode = {mode!r}: use 'wb' or 'w'")
     path = pathlib.Path(path)
     if not path.parent.is_dir():
-        raise ValueError(f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist")
+        raise ValueError(
+            f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist"
+        )
     temporary = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
     # os.open with 0o666 lets the umask decide the permissions, as for a plain open().
     descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
@@ -160,7 +162,8 @@ class Trajectory:
         set_(self, "controller_voltage",
              _frozen_array("controller_voltage", self.controller_voltage, (2,), rows))
         if self.fuzzy_inputs is not None:
-            set_(self, "fuzzy_inputs", _frozen_array("fuzzy_inputs", self.fuzzy_inputs, (2, 2), rows))
+            set_(self, "fuzzy_inputs",
+                 _frozen_array("fuzzy_inputs", self.fuzzy_inputs, (2, 2), rows))
         if not isinstance(self.scenario, str):
             raise ValueError(f"Trajectory.scenario = {self.scenario!r}: give the scenario's name")
         set_(self, "meta", dict(self.meta))
@@ -283,7 +286,8 @@ class Trajectory:
         path = pathlib.Path(path)
         if path.suffix.lower() != ".npz":
             raise ValueError(
-                f"cannot load {str(path)!r}: trajectories load from .npz (CSV is for reading elsewhere)"
+                f"cannot load {str(path)!r}: trajectories load from .npz "
+                "(CSV is for reading elsewhere)"
             )
         try:
             with np.load(path, allow_pickle=False) as data:

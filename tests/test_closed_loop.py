@@ -71,7 +71,8 @@ def test_setpoint_run_matches_the_closed_form_linear_response(kp, kd):
     # The two computations round differently over 3000 steps of a contracting map;
     # 1e-12 rad is about 1e4 ulp of the 1 rad step.
     for joint in range(2):
-        np.testing.assert_allclose(trajectory.q[:, joint], 1.0 + deviation[:, 0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(trajectory.q[:, joint], 1.0 + deviation[:, 0],
+                                   rtol=0, atol=1e-12)
         np.testing.assert_allclose(trajectory.dq[:, joint], deviation[:, 1], rtol=0, atol=1e-12)
     assert not trajectory.diverged
     assert trajectory.meta["stop_reason"] is None
@@ -359,3 +360,20 @@ def test_trajectory_checks_its_rows_and_is_read_only():
     with pytest.raises(ValueError):
         trajectory.state[0, 0] = 1.0  # read-only array
     np.testing.assert_array_equal(trajectory.error, trajectory.q_ref - trajectory.state[:, 0:2])
+
+
+def test_meta_names_the_plant_controller_and_settings():
+    def hold(q_ref, dq_ref, q, dq):
+        return np.zeros(2)
+
+    scenario = with_duration(get_scenario("setpoint"), 0.2)
+    trajectory = run(DoubleIntegratorPlant(), hold, scenario, disturbance=Disturbance(1.0),
+                     delay_s=0.01)
+    meta = trajectory.meta
+    assert meta["plant"] == "DoubleIntegratorPlant"
+    assert meta["controller"].endswith("hold")
+    assert meta["disturbance"]["amplitude_v"] == 1.0 and meta["delay_steps"] == 10
+    assert meta["samples"] == 201 and meta["stop_reason"] is None
+    json.dumps(meta, allow_nan=False)  # JSON-ready
+    meta_pd = run(DoubleIntegratorPlant(), PD(), scenario).meta
+    assert meta_pd["controller"] == "PD" and meta_pd["disturbance"] is None

@@ -55,9 +55,8 @@ def test_array_metrics_keep_leading_axes():
         for j in range(4):
             # Exact: the same reductions over the same numbers.
             assert batched[i, j] == mrse(errors[i, j])
-            np.testing.assert_array_equal(
-                settling_time(t, errors, np.ones(2))[i, j], settling_time(t, errors[i, j], np.ones(2))
-            )
+            np.testing.assert_array_equal(settling_time(t, errors, np.ones(2))[i, j],
+                                          settling_time(t, errors[i, j], np.ones(2)))
 
 
 def _second_order_step(t, zeta, omega):
@@ -70,7 +69,8 @@ def _second_order_step(t, zeta, omega):
 def _closed_form_settling_time(zeta, omega, band):
     """Last time |y - 1| = band, bracketed between the closed-form extrema."""
     damped = omega * math.sqrt(1 - zeta**2)
-    ratio = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))  # |y - 1| at t_n = n pi / damped is ratio^n
+    # |y - 1| at the extrema t_n = n pi / damped is ratio^n.
+    ratio = math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))
     last = math.floor(math.log(band) / math.log(ratio))  # last extremum outside the band
     f = lambda s: abs(_second_order_step(np.array(s), zeta, omega) - 1) - band  # noqa: E731
     return brentq(f, last * math.pi / damped, (last + 1) * math.pi / damped, xtol=1e-13)

@@ -271,6 +271,13 @@ def test_a_file_that_is_not_a_checkpoint_is_refused(tmp_path):
     path.write_bytes(b"junk")
     with pytest.raises(ValueError, match="cannot read"):
         minimize(sphere, [-1.0], [1.0], particles=2, iterations=2, checkpoint=path)
+    path.unlink()
+    minimize(sphere, [-1.0], [1.0], particles=2, iterations=2, checkpoint=path)
+    with np.load(path) as data:
+        kept = {name: data[name] for name in data.files if name != "velocities"}
+    np.savez(path, **kept)
+    with pytest.raises(ValueError, match="incomplete or damaged"):
+        minimize(sphere, [-1.0], [1.0], particles=2, iterations=3, checkpoint=path)
 
 
 def test_the_objective_gets_a_copy():

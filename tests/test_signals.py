@@ -27,7 +27,8 @@ def _pulse_by_definition(t, amplitude, period, delay, width):
     return 0.0
 
 
-@pytest.mark.parametrize("amplitude", [1.0, 2.0, 4.0, -3.0])  # Table 5's amplitudes and a negative one
+# Table 5's amplitudes, and a negative one.
+@pytest.mark.parametrize("amplitude", [1.0, 2.0, 4.0, -3.0])
 @pytest.mark.parametrize(
     "period, delay, width",
     [(2.0, 0.7, 0.3), (1.0, 0.0, 0.5), (0.5, 0.25, 0.1)],
