@@ -22,6 +22,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
+from flexjoint_mj.dynamics import rest_state
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.signals import as_finite, sampled_pair, whole_periods
 
@@ -337,7 +338,8 @@ class Scenario:
 
         Links at ``q0``, springs relaxed (rotor angles ``q0 / r``), zero velocities
         and currents, in the state order
-        ``[q1, q2, qm1, qm2, dq1, dq2, dqm1, dqm2, i1, i2]``.
+        ``[q1, q2, qm1, qm2, dq1, dq2, dqm1, dqm2, i1, i2]``
+        (:func:`flexjoint_mj.dynamics.rest_state`).
 
         Parameters
         ----------
@@ -350,10 +352,7 @@ class Scenario:
         ndarray, shape (10,)
             The initial state (rad, rad/s, A).
         """
-        params = PAPER_PLANT if params is None else params
-        q0 = np.asarray(self.q0)
-        # At rest with a relaxed spring r * qm - q = 0, i.e. qm = q / r.
-        return np.concatenate([q0, q0 / np.asarray(params.r), np.zeros(6)])
+        return rest_state(self.q0, PAPER_PLANT if params is None else params)
 
 
 _REGISTRY: dict[str, Scenario] = {}
