@@ -1,0 +1,171 @@
+"""Linear baselines the paper lacks: a per-joint PD on the link angles.
+
+Each motor voltage is
+
+    u_i = kp_i * z1_i + kd_i * z2_i + u_g,i,     z1 = q_ref - q,  z2 = dq_ref - dq,
+
+saturated to ±voltage_limit, the same inputs (eq. 32–33) and the same limit as the
+fuzzy controllers. With gravity compensation, ``u_g`` is the static voltage that
+holds the arm at ``q_ref``: at rest the link balances the spring,
+``K (r qm - q) = g(q)``, the rotor balances the spring through the gear,
+``r K (r qm - q) = Km I``, so ``I = r g(q) / Km`` and ``u = R I``. It is computed
+from the controller's own model of the plant (``model``, the paper's by default),
+not from the plant being controlled: under parameter error it is off like a real
+feed-forward would be.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping
+
+import numpy as np
+
+from flexjoint_mj.dynamics import gravity_vector
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+
+__all__ = ["PDGains", "PDController", "gravity_voltage"]
+
+
+def gravity_voltage(q_ref, model: PlantParams = PAPER_PLANT) -> np.ndarray:
+    """Return the motor voltages that hold the links at rest at ``q_ref``, V.
+
+    Parameters
+    ----------
+    q_ref : array_like, shape (..., 2)
+        Link angles, rad.
+    model : PlantParams
+        The plant constants the compensation believes in.
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``R * r * g(q_ref) / Km`` per joint (see the module docstring).
+    """
+    factor = np.asarray(model.R) * np.asarray(model.r) / np.asarray(model.Km)
+    return factor * gravity_vector(q_ref, model)
+
+
+@dataclasses.dataclass(frozen=True)
+class PDGains:
+    """Gains of one joint's PD law.
+
+    Attributes
+    ----------
+    kp : proportional gain, V/rad (>= 0).
+    kd : derivative gain, V·s/rad (>= 0).
+    """
+
+    kp: float
+    kd: float
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd"):
+            value = getattr(self, name)
+            try:
+                number = float(value)
+            except (TypeError, ValueError):
+                raise ValueError(f"{name} = {value!r}: a PD gain must be a number") from None
+            if not (math.isfinite(number) and number >= 0.0):
+                raise ValueError(f"{name} = {value!r}: a PD gain must be finite and >= 0")
+            object.__setattr__(self, name, number)
+
+
+@dataclasses.dataclass(frozen=True)
+class PDController:
+    """Two-joint PD voltage controller, optionally with gravity compensation.
+
+    Called like the fuzzy controllers: ``controller(q_ref, dq_ref, q, dq) -> u``.
+
+    Attributes
+    ----------
+    joints : the gains of joint 1 and joint 2.
+    gravity_compensation : add :func:`gravity_voltage` of ``q_ref``.
+    voltage_limit : output saturation, V (section 7: ±40 V).
+    model : plant constants used by the gravity compensation.
+    """
+
+    joints: tuple[PDGains, PDGains]
+    gravity_compensation: bool = False
+    voltage_limit: float = PAPER_PLANT.voltage_limit
+    model: PlantParams = PAPER_PLANT
+
+    kind = "pd"
+
+    def __post_init__(self) -> None:
+        joints = tuple(self.joints)
+        if len(joints) != 2 or not all(isinstance(j, PDGains) for j in joints):
+            raise ValueError("PDController needs joints=(PDGains, PDGains), one per joint")
+        object.__setattr__(self, "joints", joints)
+        if not (math.isfinite(self.voltage_limit) and self.voltage_limit > 0.0):
+            raise ValueError(f"voltage_limit = {self.voltage_limit!r}: must be > 0")
+        object.__setattr__(self, "_kp", np.array([j.kp for j in joints]))
+        object.__setattr__(self, "_kd", np.array([j.kd for j in joints]))
+
+    def __call__(self, q_ref, dq_ref, q, dq) -> np.ndarray:
+        """Return the motor voltages ``(..., 2)``, V, for references and link states.
+
+        Parameters
+        ----------
+        q_ref, dq_ref : array_like, shape (..., 2)
+            Desired link angles (rad) and velocities (rad/s).
+        q, dq : array_like, shape (..., 2)
+            Measured link angles (rad) and velocities (rad/s).
+        """
+        q_ref = np.asarray(q_ref, dtype=float)
+        u = self._kp * (q_ref - q) + self._kd * (np.asarray(dq_ref, float) - dq)
+        if self.gravity_compensation:
+            u = u + gravity_voltage(q_ref, self.model)
+        return np.clip(u, -self.voltage_limit, self.voltage_limit)
+
+    def to_vector(self) -> np.ndarray:
+        """Return ``[kp1, kd1, kp2, kd2]`` (V/rad, V·s/rad)."""
+        return np.array([value for j in self.joints for value in (j.kp, j.kd)])
+
+    @classmethod
+    def from_vector(cls, vector, **options: Any) -> "PDController":
+        """Build from ``[kp1, kd1, kp2, kd2]``; ``options`` are the other fields."""
+        values = np.asarray(vector, dtype=float).ravel()
+        if values.size != 4:
+            raise ValueError(
+                f"a PD vector has 4 values [kp1, kd1, kp2, kd2], got {values.size}"
+            )
+        joints = (PDGains(values[0], values[1]), PDGains(values[2], values[3]))
+        return cls(joints=joints, **options)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the parameter-file form ``{"controller": "pd", ...}``."""
+        return {
+            "controller": "pd",
+            "gravity_compensation": self.gravity_compensation,
+            "joints": [{"kp": j.kp, "kd": j.kd} for j in self.joints],
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "PDController":
+        """Build from the parameter-file form; ``ValueError`` names what is wrong."""
+        if not isinstance(data, Mapping):
+            raise ValueError("a PD parameter file must hold a JSON object")
+        if data.get("controller") != "pd":
+            raise ValueError(f"controller = {data.get('controller')!r}: expected 'pd'")
+        unknown = sorted(set(data) - {"controller", "gravity_compensation", "joints", "meta"})
+        if unknown:
+            raise ValueError(f"unknown key(s) in a PD parameter file: {', '.join(unknown)}")
+        compensation = data.get("gravity_compensation", False)
+        if not isinstance(compensation, bool):
+            raise ValueError(
+                f"gravity_compensation = {compensation!r}: must be true or false"
+            )
+        joints = data.get("joints")
+        if not isinstance(joints, list) or len(joints) != 2:
+            raise ValueError("joints must be a list of two objects {\"kp\": .., \"kd\": ..}")
+        gains = []
+        for index, joint in enumerate(joints):
+            if not isinstance(joint, Mapping) or set(joint) != {"kp", "kd"}:
+                raise ValueError(f"joints[{index}] must be an object with exactly kp and kd")
+            try:
+                gains.append(PDGains(joint["kp"], joint["kd"]))
+            except ValueError as error:
+                raise ValueError(f"joints[{index}].{error}") from None
+        return cls(joints=tuple(gains), gravity_compensation=compensation)
