@@ -268,7 +268,7 @@ def test_rk4_step_is_fourth_order():
         (lambda: dynamics.state_derivative(np.zeros(9), np.zeros(2)), "state x"),
         (lambda: dynamics.state_derivative(np.zeros(10), np.zeros(3)), "voltage u"),
         (lambda: dynamics.state_derivative(np.zeros((4, 10)), np.zeros((3, 2))), "broadcast"),
-        (lambda: dynamics.state_derivative(np.zeros(10), np.zeros(2), params={"m": 1}), "PlantParams"),
+        (lambda: dynamics.state_derivative(np.zeros(10), np.zeros(2), {"m": 1}), "PlantParams"),
         (lambda: dynamics.mass_matrix(np.zeros(3)), "q has shape"),
         (lambda: dynamics.rest_state((1.0, 2.0, 3.0)), "q has shape"),
         (lambda: dynamics.rk4_step(np.zeros(10), np.zeros(2), 0.0), "step length"),

@@ -1,0 +1,752 @@
+"""The two plants: MuJoCo with a motor-electrics layer, and the analytic reference.
+
+Both take terminal voltages, saturate them to ``±voltage_limit`` and hold them over
+one control period (1 ms by default) made of whole physics steps (0.5 ms), and both
+report the 10-state ``[q1, q2, qm1, qm2, dq1, dq2, dqm1, dqm2, i1, i2]`` of
+:mod:`flexjoint_mj.dynamics`.
+
+:class:`AnalyticPlant` integrates :func:`flexjoint_mj.dynamics.state_derivative` with
+:func:`flexjoint_mj.dynamics.rk4_step`.
+
+:class:`MujocoPlant` simulates ``models/scene.xml``: MuJoCo computes the mechanics
+(two links and two rotors on hinges, the transmission springs as fixed tendons of
+length ``r*qm - q``, joint damping ``b`` and ``B``, gravity) and a motor-electrics
+layer computes what MJCF cannot: the armature currents ``L di/dt = u - R i - Kb dqm``
+with the rotor torques ``Km i``, and the Coulomb friction ``c*tanh(dq/eps)`` (exact
+sign for ``eps = 0``), the same law as the analytic model's. Every number of the
+model is written from :class:`~flexjoint_mj.params.PlantParams` into an
+``mujoco.MjSpec`` before compiling (:func:`build_spec`), so non-paper parameters
+really are simulated.
+
+How the layer meets MuJoCo was chosen by measurement (2-core development machine
+shared with other jobs; 3 s open loop from rest under tests/test_plant.py's voltage
+profile; error = max |q| against ``solve_ivp`` LSODA at rtol 1e-10 with the same
+voltage held per 1 ms; speed from ``benchmarks/bench_plant.py``):
+
+=================================================  ========  ========  ======
+keywords of MujocoPlant                             eps 1e-2  eps 1e-3  µs/1ms
+=================================================  ========  ========  ======
+``integrator="stagewise", electrics="python"``       9.4e-8    2.1e-4      21
+``integrator="stagewise", electrics="dcmotor"``      4.1e-4    3.9e-4      21
+``integrator="mujoco", electrics="python"``          4.4e-4    4.8e-4      37
+``integrator="mujoco", electrics="dcmotor"``         2.5e-4    4.4e-4      29
+:class:`AnalyticPlant` (same RK4, numpy)             9.4e-8    2.1e-4     199
+=================================================  ========  ========  ======
+
+Errors in rad; the first row is the default. It meets the issue's targets (within
+5e-4 rad, at most 40 µs per 1 ms control period) and equals :class:`AnalyticPlant` to
+4e-16 rad (eps = 1e-2) and 8e-13 rad (eps = 1e-3). At the paper's eps = 1e-3 the
+remaining 2.1e-4 rad is RK4's, not MuJoCo's: near zero speed the friction is a damper
+``c/eps`` whose rate through ``D(q)^-1`` reaches ~27,000/s, so ``rate * 0.5 ms`` lies
+far outside RK4's stability interval and the link speed chatters at a few eps while
+sticking. A smaller step
+resolves it (0.25 ms: 5.1e-5 rad, 46 µs; 0.1 ms: 2.2e-6 rad, 84 µs; 0.05 ms:
+6e-9 rad, 240 µs per period).
+
+* ``"stagewise"`` (default): a classical RK4 of our own over MuJoCo's forward
+  dynamics. At every one of the four stages the layer writes the stage's positions,
+  velocities, friction and motor torque into ``mjData``, calls ``mj_forward`` and
+  reads ``qacc``, so the stiff friction (time constant near 0.2 ms at eps = 1e-3)
+  and the fast current (L/R = 0.625 ms) are evaluated where RK4 needs them. The loop
+  is compiled by numba and calls ``mj_forward`` through its C address, so no Python
+  runs per stage; the arithmetic is the plain-float RK4 of
+  :func:`~flexjoint_mj.dynamics.rk4_step`, which is why it agrees with the analytic
+  plant to rounding.
+* ``"mujoco"``: ``mj_step`` with the model's RK4; the layer sets friction (and, with
+  ``electrics="python"``, the current, exactly integrated with the rotor speed held,
+  and the torque of its mean over the step) once per physics step and MuJoCo holds
+  them over its four stages. With ``electrics="dcmotor"`` the current is MuJoCo's own
+  actuator state and only the friction is held. Kept to measure what holding forces
+  costs: ~4e-4 rad, three orders of magnitude worse at eps = 1e-2, and slower, since
+  ``mj_step`` and the Python layer run per physics step.
+
+``electrics="dcmotor"`` replaces the layer's electrics by MuJoCo 4's ``dcmotor``
+actuator (voltage input, resistance, motor constant, inductance; the current is its
+activation): an independent implementation of eqs. (7)-(8) for tests. Its current rate
+is eq. (7) exactly, but MuJoCo applies its torque from the current predicted one
+timestep ahead (``actearly``, which ``dcmotor`` requires), a first-order departure
+from the continuous model (4.1e-4 rad at 0.5 ms, 1.1e-4 rad at 0.1 ms).
+
+MuJoCo positions from a state: ``qpos[model.jnt_qposadr[model.joint(name).id]]`` is
+state entry ``k`` for ``(name, k)`` in :data:`JOINT_STATE_INDEX` (velocities likewise
+at ``dofadr``, entry ``k + 4``), for both rotor mounts; :func:`qpos_from_state` does
+it for a whole trajectory. With ``rotor_mount="base"`` this is ``qpos = x[..., :4]``;
+with ``"link"`` the tree order changes and the function must be used.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import pathlib
+from typing import Iterable
+
+import mujoco
+import numpy as np
+from numba import njit, types
+from numba.extending import intrinsic
+
+from flexjoint_mj import dynamics
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+
+__all__ = [
+    "MODELS_DIR",
+    "ROBOT_XML",
+    "SCENE_XML",
+    "JOINT_STATE_INDEX",
+    "ROTOR_MOUNTS",
+    "ELECTRICS",
+    "INTEGRATORS",
+    "build_spec",
+    "qpos_from_state",
+    "AnalyticPlant",
+    "MujocoPlant",
+]
+
+MODELS_DIR = pathlib.Path(__file__).resolve().parent.parent / "models"
+ROBOT_XML = MODELS_DIR / "flexjoint.xml"
+SCENE_XML = MODELS_DIR / "scene.xml"
+
+JOINT_STATE_INDEX = (("joint1", 0), ("joint2", 1), ("rotor1", 2), ("rotor2", 3))
+"""MuJoCo joint names and the state entries of their angles (velocities at +4)."""
+
+ROTOR_MOUNTS = ("base", "link")
+ELECTRICS = ("python", "dcmotor")
+INTEGRATORS = ("stagewise", "mujoco")
+
+_MOTORS = ("motor1", "motor2")
+_SPRINGS = ("spring1", "spring2")
+# Axial inertia of a link as a fraction of its transverse inertia I: the arm moves in
+# a plane, so only the hinge-axis inertia I enters the dynamics; a slender-rod value
+# keeps the inertia physical (triangle inequality) and reads like one.
+_LINK_AXIAL_FRACTION = 0.01
+# Transverse inertia of a rotor disc as a fraction of its axial J (a disc of radius
+# 0.1 m and thickness 0.03 m); it never enters the planar dynamics.
+_ROTOR_TRANSVERSE_FRACTION = 0.6
+_MOVED_PREFIX = "moved_"
+
+
+# --------------------------------------------------------------------------- model
+
+
+def _check_params(params) -> PlantParams:
+    if params is None:
+        return PAPER_PLANT
+    if not isinstance(params, PlantParams):
+        raise ValueError(
+            f"params must be a flexjoint_mj.params.PlantParams, got {type(params).__name__}"
+        )
+    return params
+
+
+def _check_choice(name: str, value, choices: Iterable[str]) -> str:
+    choices = tuple(choices)
+    if value not in choices:
+        raise ValueError(f"{name} = {value!r}: choose one of {', '.join(map(repr, choices))}")
+    return value
+
+
+def build_spec(
+    params: PlantParams | None = None,
+    *,
+    rotor_mount: str = "base",
+    electrics: str = "python",
+    timestep: float = 5e-4,
+    scene: bool = True,
+) -> "mujoco.MjSpec":
+    """Return the MJCF model as an ``mujoco.MjSpec`` with every number from ``params``.
+
+    Parameters
+    ----------
+    params : PlantParams, optional
+        Plant constants (SI units); default the paper's plant.
+    rotor_mount : {"base", "link"}
+        ``"base"``: both rotors on the base (the reduced model). ``"link"``: rotor 2
+        rides on link 1 at the elbow; link 1's own mass, centre of mass and inertia
+        are reduced by the rotor's 0.1 kg at ``l1`` so that link 1 with its motor keeps
+        Table 1's values and only the rotor's spin inertia couples to the links.
+    electrics : {"python", "dcmotor"}
+        ``"python"``: the actuators are torque motors (``ctrl`` is ``Km*i`` in N·m) fed
+        by the plant's electrics layer. ``"dcmotor"``: MuJoCo's ``dcmotor`` actuators
+        (``ctrl`` is the terminal voltage in V, the activation is the current in A);
+        needs ``Km == Kb`` since MuJoCo uses one constant ``sqrt(Kt*Ke)``.
+    timestep : float
+        Physics step written into the model, s.
+    scene : bool
+        Load ``models/scene.xml`` (floor, light, cameras) rather than the robot alone.
+
+    Returns
+    -------
+    mujoco.MjSpec
+        Not yet compiled; ``spec.compile()`` gives the ``MjModel``.
+    """
+    params = _check_params(params)
+    _check_choice("rotor_mount", rotor_mount, ROTOR_MOUNTS)
+    _check_choice("electrics", electrics, ELECTRICS)
+    timestep = _positive_time("timestep", timestep)
+    if electrics == "dcmotor" and params.Km != params.Kb:
+        raise ValueError(
+            f"electrics='dcmotor' needs Km == Kb (got Km={params.Km}, Kb={params.Kb}): "
+            "MuJoCo's dcmotor uses the single constant sqrt(Kt*Ke); use electrics='python'"
+        )
+    spec = mujoco.MjSpec.from_file(str(SCENE_XML if scene else ROBOT_XML))
+    spec.option.timestep = timestep
+    spec.option.gravity = [0.0, 0.0, -params.g]
+    if rotor_mount == "link":
+        _mount_rotor2_on_link1(spec, params.l[0])
+    _write_links(spec, params, rotor_mount)
+    _write_rotors(spec, params)
+    _write_springs(spec, params)
+    _write_actuators(spec, params, electrics)
+    return spec
+
+
+def _write_links(spec, params: PlantParams, rotor_mount: str) -> None:
+    for joint in (0, 1):
+        number = joint + 1
+        body = spec.body(f"link{number}")
+        mass, com, inertia = params.m[joint], params.lc[joint], params.I[joint]
+        if joint == 0 and rotor_mount == "link":
+            mass, com, inertia = _link1_without_rotor(spec, params)
+        body.mass = mass
+        body.ipos = [com, 0.0, 0.0]
+        body.inertia = [_LINK_AXIAL_FRACTION * inertia, inertia, inertia]
+        length = params.l[joint]
+        spec.geom(f"link{number}").fromto = [0.0, 0.0, 0.0, length, 0.0, 0.0]
+        spec.joint(f"joint{number}").damping = [params.b[joint], 0.0, 0.0]
+    spec.body("link2").pos = [params.l[0], 0.0, 0.0]
+    spec.site("tip").pos = [params.l[1], 0.0, 0.0]
+    spec.geom("tip").pos = [params.l[1], 0.0, 0.0]
+
+
+def _link1_without_rotor(spec, params: PlantParams) -> tuple[float, float, float]:
+    # Link 1 carries rotor 2 at the elbow (x = l1). Take the rotor's mass out of the
+    # link body so that the two together have Table 1's m1, lc1 and I1 (parallel axes).
+    rotor_mass = spec.body("rotor2").mass
+    (m1, _), (l1, _), (lc1, _), (inertia1, _) = params.m, params.l, params.lc, params.I
+    mass = m1 - rotor_mass
+    com = (m1 * lc1 - rotor_mass * l1) / mass if mass > 0.0 else math.nan
+    inertia = inertia1 - mass * (com - lc1) ** 2 - rotor_mass * (l1 - lc1) ** 2
+    if not (mass > 0.0 and inertia > 0.0):
+        raise ValueError(
+            f"rotor_mount='link': link 1 (m1={m1} kg, I1={inertia1} kg·m²) is too light "
+            f"to carry rotor 2 ({rotor_mass} kg at l1={l1} m); use rotor_mount='base'"
+        )
+    return mass, com, inertia
+
+
+def _write_rotors(spec, params: PlantParams) -> None:
+    for joint in (0, 1):
+        number = joint + 1
+        axial = params.J[joint]
+        transverse = _ROTOR_TRANSVERSE_FRACTION * axial
+        spec.body(f"rotor{number}").inertia = [transverse, axial, transverse]
+        spec.joint(f"rotor{number}").damping = [params.B[joint], 0.0, 0.0]
+
+
+def _write_springs(spec, params: PlantParams) -> None:
+    # The wrap coefficients (r and -1) are not editable in place: rebuild the tendons.
+    for name in _SPRINGS:
+        spec.delete(spec.tendon(name))
+    for joint, name in enumerate(_SPRINGS):
+        tendon = spec.add_tendon(
+            name=name, stiffness=[params.K[joint], 0.0, 0.0], springlength=[0.0, 0.0]
+        )
+        tendon.wrap_joint(f"rotor{joint + 1}", params.r[joint])  # length r*qm - q
+        tendon.wrap_joint(f"joint{joint + 1}", -1.0)
+
+
+def _write_actuators(spec, params: PlantParams, electrics: str) -> None:
+    for joint, name in enumerate(_MOTORS):
+        actuator = spec.actuator(name)
+        if electrics == "dcmotor":
+            actuator.set_to_dcmotor(
+                motorconst=[params.Km[joint], params.Kb[joint]],
+                resistance=params.R[joint],
+                inductance=[params.L[joint], 0.0],
+            )
+            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            actuator.ctrlrange = [-params.voltage_limit, params.voltage_limit]
+        else:
+            actuator.set_to_motor()
+            actuator.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+            actuator.ctrlrange = [0.0, 0.0]
+
+
+def _mount_rotor2_on_link1(spec, l1: float) -> None:
+    # Copy rotor 2 (with the tendon, actuator and keyframe that refer to it) into a
+    # frame at the elbow of link 1, delete the original, then restore the names.
+    spec.copy_during_attach = True
+    frame = spec.body("link1").add_frame(pos=[l1, 0.0, 0.0])
+    original = spec.body("rotor2")
+    offset = list(original.pos)
+    moved = frame.attach_body(original, _MOVED_PREFIX, "")
+    spec.delete(original)
+    spec.delete(spec.geom("drive_axle"))
+    moved.pos = [0.0, offset[1], 0.0]
+    for group in (spec.bodies, spec.geoms, spec.joints, spec.sites, spec.tendons,
+                  spec.actuators):
+        for element in group:
+            element.name = element.name.removeprefix(_MOVED_PREFIX)
+    for actuator in spec.actuators:
+        actuator.target = actuator.target.removeprefix(_MOVED_PREFIX)
+    for key in list(spec.keys):
+        if key.name.startswith(_MOVED_PREFIX):
+            spec.delete(key)
+
+
+def qpos_from_state(model: "mujoco.MjModel", x) -> np.ndarray:
+    """Return MuJoCo joint positions showing the arm in the given plant states.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        A model from :func:`build_spec` (either rotor mount; same joint names).
+    x : array_like, shape (..., 10)
+        Plant states (only the four angles are used), rad.
+
+    Returns
+    -------
+    ndarray, shape (..., model.nq)
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim == 0 or x.shape[-1] != len(dynamics.STATE_NAMES):
+        raise ValueError(f"states have shape {x.shape}: the last axis must have 10 entries")
+    qpos = np.zeros(x.shape[:-1] + (model.nq,))
+    for name, index in JOINT_STATE_INDEX:
+        qpos[..., model.jnt_qposadr[model.joint(name).id]] = x[..., index]
+    return qpos
+
+
+# ------------------------------------------------------------- compiled RK4 stage
+
+
+@intrinsic
+def _call_model_data(typingctx, function, model, data):
+    """Call the C function ``void f(const mjModel*, mjData*)`` at address ``function``."""
+    signature = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, sig, args):
+        from llvmlite import ir
+
+        pointer = ir.IntType(8).as_pointer()
+        function_type = ir.FunctionType(ir.VoidType(), [pointer, pointer])
+        callee = builder.inttoptr(args[0], function_type.as_pointer())
+        builder.call(callee, [builder.inttoptr(args[1], pointer),
+                              builder.inttoptr(args[2], pointer)])
+        return context.get_dummy_value()
+
+    return signature, codegen
+
+
+# Layout of the integer index array and the float constants handed to the kernel.
+_IX_QPOS, _IX_DOF, _IX_CTRL, _IX_ACT = 0, 4, 8, 10
+_C_COULOMB, _C_EPS, _C_RES, _C_IND, _C_KB, _C_KM = 0, 2, 3, 5, 7, 9
+
+
+@njit(cache=True)
+def _coulomb_sign(velocity, eps):
+    if eps == 0.0:
+        if velocity > 0.0:
+            return 1.0
+        if velocity < 0.0:
+            return -1.0
+        return 0.0
+    return math.tanh(velocity / eps)
+
+
+@njit(cache=True)
+def _stage(call, mj, index, constants, y, u, dcmotor, out):
+    # Write one RK4 stage into mjData, run MuJoCo's forward dynamics, read dy/dt.
+    qpos, qvel, qacc, ctrl, act, act_dot, qfrc_applied = mj
+    for k in range(4):
+        qpos[index[_IX_QPOS + k]] = y[k]
+        qvel[index[_IX_DOF + k]] = y[4 + k]
+    eps = constants[_C_EPS]
+    for j in range(2):
+        # Coulomb part of eq. (3); the viscous part b*dq is the joints' damping.
+        qfrc_applied[index[_IX_DOF + j]] = -constants[_C_COULOMB + j] * _coulomb_sign(
+            y[4 + j], eps
+        )
+        if dcmotor:
+            ctrl[index[_IX_CTRL + j]] = u[j]
+            act[index[_IX_ACT + j]] = y[8 + j]
+        else:
+            ctrl[index[_IX_CTRL + j]] = constants[_C_KM + j] * y[8 + j]  # eq. (8)
+    _call_model_data(call[0], call[1], call[2])
+    for k in range(4):
+        out[k] = y[4 + k]
+        out[4 + k] = qacc[index[_IX_DOF + k]]
+    for j in range(2):
+        if dcmotor:
+            out[8 + j] = act_dot[index[_IX_ACT + j]]
+        else:
+            out[8 + j] = (
+                u[j] - constants[_C_RES + j] * y[8 + j] - constants[_C_KB + j] * y[6 + j]
+            ) / constants[_C_IND + j]  # eq. (7)
+    return out
+
+
+@njit(cache=True)
+def _shifted(x, slope, h, y):
+    # The stage point x + h*slope of RK4, written into y.
+    for i in range(x.shape[0]):
+        y[i] = x[i] + h * slope[i]
+    return y
+
+
+@njit(cache=True)
+def _advance(call, mj, index, constants, x, u, steps, dt, dcmotor, work):
+    """Advance ``x`` in place by ``steps`` RK4 steps of ``dt`` at ``u``; True if finite.
+
+    ``mj`` holds mjData's qpos, qvel, qacc, ctrl, act, act_dot and qfrc_applied; the
+    same classical RK4 as :func:`flexjoint_mj.dynamics.rk4_step`.
+    """
+    k1, k2, k3, k4, y = work[0], work[1], work[2], work[3], work[4]
+    half = 0.5 * dt
+    sixth = dt / 6.0
+    for _ in range(steps):
+        _stage(call, mj, index, constants, x, u, dcmotor, k1)
+        _stage(call, mj, index, constants, _shifted(x, k1, half, y), u, dcmotor, k2)
+        _stage(call, mj, index, constants, _shifted(x, k2, half, y), u, dcmotor, k3)
+        _stage(call, mj, index, constants, _shifted(x, k3, dt, y), u, dcmotor, k4)
+        for i in range(x.shape[0]):
+            x[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    # Leave mjData describing the final state (positions, forces, accelerations).
+    _stage(call, mj, index, constants, x, u, dcmotor, k1)
+    for i in range(x.shape[0]):
+        if not math.isfinite(x[i]):
+            return False
+    return True
+
+
+def _mj_forward_address() -> int:
+    # The bindings link libmujoco from the package directory; opening the same file
+    # returns the already loaded library, so this is the very mj_forward they call.
+    package = pathlib.Path(mujoco.__file__).resolve().parent
+    patterns = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
+    for pattern in patterns:
+        for path in sorted(package.glob(pattern)):
+            function = ctypes.CDLL(str(path)).mj_forward
+            return ctypes.cast(function, ctypes.c_void_p).value
+    raise RuntimeError(
+        f"MuJoCo's shared library was not found in {package} (looked for "
+        f"{', '.join(patterns)}); use MujocoPlant(integrator='mujoco')"
+    )
+
+
+# ------------------------------------------------------------------------- plants
+
+
+def _positive_time(name: str, value) -> float:
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} = {value!r}: not a number of seconds") from None
+    if not (math.isfinite(seconds) and seconds > 0.0):
+        raise ValueError(f"{name} = {value!r} s: must be a positive, finite time")
+    return seconds
+
+
+def _steps_per_period(control_period: float, timestep: float) -> int:
+    steps = round(control_period / timestep)
+    # A relative slack of 1e-9 accepts 1e-3 / 5e-4 and the like despite binary rounding.
+    if steps < 1 or abs(steps * timestep - control_period) > 1e-9 * control_period:
+        raise ValueError(
+            f"impossible time step: control_period = {control_period!r} s is not a whole "
+            f"multiple of timestep = {timestep!r} s; choose a timestep that divides it"
+        )
+    return steps
+
+
+class _Plant:
+    """Shared interface: voltage saturation, control-period bookkeeping, state access."""
+
+    def __init__(self, params, control_period, timestep) -> None:
+        self.params = _check_params(params)
+        self.control_period = _positive_time("control_period", control_period)
+        self.timestep = _positive_time("timestep", timestep)
+        self.steps_per_period = _steps_per_period(self.control_period, self.timestep)
+        self._x = np.zeros(len(dynamics.STATE_NAMES))
+        self._voltage = np.zeros(2)
+        self._steps_taken = 0
+
+    @property
+    def state(self) -> np.ndarray:
+        """A copy of the current state ``[q, qm, dq, dqm, i]`` (rad, rad/s, A)."""
+        return self._x.copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset, s."""
+        return self._steps_taken * self.control_period
+
+    def _initial_state(self, x0) -> np.ndarray:
+        if x0 is None:
+            return dynamics.rest_state(params=self.params)
+        x0 = np.array(x0, dtype=float)
+        if x0.shape != (len(dynamics.STATE_NAMES),):
+            raise ValueError(
+                f"x0 has shape {x0.shape}: give one state of 10 entries "
+                f"{dynamics.STATE_NAMES}"
+            )
+        if not np.all(np.isfinite(x0)):
+            raise ValueError(f"x0 = {x0.tolist()}: every entry must be finite")
+        return x0
+
+    def _saturated(self, u) -> np.ndarray:
+        # Plain floats: this runs once per control period, inside the 40 µs budget.
+        if isinstance(u, np.ndarray):
+            if u.shape != (2,) or u.dtype.kind not in "fiu":
+                raise ValueError(
+                    f"u has shape {u.shape} and dtype {u.dtype}: give the two motor voltages, V"
+                )
+            first, second = u.tolist()
+        else:
+            try:
+                first, second = u
+                first, second = float(first), float(second)
+            except (TypeError, ValueError):
+                raise ValueError(f"u = {u!r}: give the two motor voltages, V") from None
+        if not (math.isfinite(first) and math.isfinite(second)):
+            raise ValueError(f"u = [{first}, {second}] V: voltages must be finite")
+        limit = self.params.voltage_limit
+        voltage = self._voltage
+        voltage[0] = min(max(first, -limit), limit)
+        voltage[1] = min(max(second, -limit), limit)
+        return voltage
+
+    def reset(self, x0=None) -> np.ndarray:
+        """Set the state (default :func:`~flexjoint_mj.dynamics.rest_state`) and time 0.
+
+        Parameters
+        ----------
+        x0 : array_like, shape (10,), optional
+            Initial state ``[q, qm, dq, dqm, i]`` (rad, rad/s, A).
+
+        Returns
+        -------
+        ndarray, shape (10,)
+            A copy of the new state.
+        """
+        self._x = self._initial_state(x0)
+        self._steps_taken = 0
+        self._voltage[:] = 0.0
+        self._load_state()
+        return self.state
+
+    def step(self, u) -> np.ndarray:
+        """Hold the saturated voltages for one control period; return the new state.
+
+        Parameters
+        ----------
+        u : array_like, shape (2,)
+            Motor voltages, V; clipped to ``±params.voltage_limit``.
+
+        Returns
+        -------
+        ndarray, shape (10,)
+            A copy of the state at the end of the period.
+
+        Raises
+        ------
+        ValueError
+            ``u`` is not two finite numbers.
+        FloatingPointError
+            The state became non-finite (RK4 unstable for this timestep).
+        """
+        finite = self._advance_period(self._saturated(u))
+        self._steps_taken += 1
+        if not finite:
+            raise FloatingPointError(
+                f"the simulation diverged before t = {self.time:.4f} s (non-finite state); "
+                "a smaller timestep or a larger coulomb_eps keeps RK4 stable"
+            )
+        return self.state
+
+    def _load_state(self) -> None:
+        """Make the simulator hold ``self._x`` (after a reset)."""
+
+    def _advance_period(self, u: np.ndarray) -> bool:
+        """Advance ``self._x`` by one control period at ``u``; return True if finite."""
+        raise NotImplementedError
+
+
+class AnalyticPlant(_Plant):
+    """The reduced model integrated by fixed-step RK4 (the reference plant).
+
+    Parameters
+    ----------
+    params : PlantParams
+        Plant constants; default the paper's plant.
+    control_period : float
+        Time the voltage is held per :meth:`step`, s (a whole number of timesteps).
+    timestep : float
+        RK4 step, s.
+    """
+
+    def __init__(
+        self,
+        params: PlantParams = PAPER_PLANT,
+        *,
+        control_period: float = 1e-3,
+        timestep: float = 5e-4,
+    ) -> None:
+        super().__init__(params, control_period, timestep)
+        self.reset()
+
+    def _advance_period(self, u: np.ndarray) -> bool:
+        x = self._x
+        for _ in range(self.steps_per_period):
+            x = dynamics.rk4_step(x, u, self.timestep, self.params)
+        self._x = x
+        return bool(np.all(np.isfinite(x)))
+
+
+class MujocoPlant(_Plant):
+    """The MJCF model simulated by MuJoCo, driven through the motor-electrics layer.
+
+    Parameters
+    ----------
+    params : PlantParams
+        Plant constants, written into the model; default the paper's plant. They are
+        fixed at construction (build a new plant for other values).
+    control_period : float
+        Time the voltage is held per :meth:`step`, s (a whole number of timesteps).
+    timestep : float
+        Physics step, s.
+    rotor_mount : {"base", "link"}
+        Where rotor 2 sits (see :func:`build_spec`); ``"base"`` is the reduced model.
+    electrics : {"python", "dcmotor"}
+        The plant's own electrics layer, or MuJoCo's ``dcmotor`` actuator as a check.
+        MuJoCo applies a ``dcmotor``'s torque from the current it predicts one
+        ``timestep`` ahead (``actearly``, which ``dcmotor`` requires), so that plant
+        departs from the continuous model by a first-order amount in the timestep.
+    integrator : {"stagewise", "mujoco"}
+        Forces evaluated at every RK4 stage (default), or set once per physics step
+        and held through ``mj_step`` (see the module docstring for the errors).
+
+    Attributes
+    ----------
+    model : mujoco.MjModel
+        The compiled scene (read-only attribute).
+    data : mujoco.MjData
+        Its state (read-only attribute). After :meth:`reset` and :meth:`step` it holds
+        the plant's state with the forward dynamics evaluated, so it can be rendered
+        or inspected as it is; writing to it does not change the plant, whose state
+        is :attr:`state`.
+    """
+
+    def __init__(
+        self,
+        params: PlantParams = PAPER_PLANT,
+        *,
+        control_period: float = 1e-3,
+        timestep: float = 5e-4,
+        rotor_mount: str = "base",
+        electrics: str = "python",
+        integrator: str = "stagewise",
+    ) -> None:
+        super().__init__(params, control_period, timestep)
+        self.rotor_mount = _check_choice("rotor_mount", rotor_mount, ROTOR_MOUNTS)
+        self.electrics = _check_choice("electrics", electrics, ELECTRICS)
+        self.integrator = _check_choice("integrator", integrator, INTEGRATORS)
+        spec = build_spec(
+            self.params, rotor_mount=rotor_mount, electrics=electrics,
+            timestep=self.timestep,
+        )
+        self._model = model = spec.compile()
+        # A non-finite state must reach the plant's check, not be silently reset by mj_step.
+        model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
+        self._data = data = mujoco.MjData(model)
+        joints = [model.joint(name).id for name, _ in JOINT_STATE_INDEX]
+        actuators = [model.actuator(name).id for name in _MOTORS]
+        self._qpos_adr = np.array([model.jnt_qposadr[j] for j in joints], dtype=np.int64)
+        self._dof_adr = np.array([model.jnt_dofadr[j] for j in joints], dtype=np.int64)
+        self._ctrl_adr = np.array(actuators, dtype=np.int64)
+        # Torque motors have no activation (actadr -1); index 0 is then never read.
+        self._act_adr = np.array([max(int(model.actuator_actadr[a]), 0) for a in actuators],
+                                 dtype=np.int64)
+        index = np.concatenate([self._qpos_adr, self._dof_adr, self._ctrl_adr, self._act_adr])
+        p = self.params
+        constants = np.array([*p.c, p.coulomb_eps, *p.R, *p.L, *p.Kb, *p.Km], dtype=float)
+        self._dcmotor = electrics == "dcmotor"
+        self._work = np.zeros((5, len(dynamics.STATE_NAMES)))
+        # Views of mjData's arrays, fetched once: they live as long as ``data``.
+        self._arrays = ((data.qpos, data.qvel, data.qacc, data.ctrl, data.act, data.act_dot,
+                         data.qfrc_applied), index, constants)
+        if self.integrator == "stagewise":
+            self._call = np.array([_mj_forward_address(), model._address, data._address],
+                                  dtype=np.intp)
+        self.reset()
+
+    @property
+    def model(self) -> "mujoco.MjModel":
+        """The compiled MuJoCo model of the scene."""
+        return self._model
+
+    @property
+    def data(self) -> "mujoco.MjData":
+        """The MuJoCo data holding the plant's current state."""
+        return self._data
+
+    def qpos_from_state(self, x) -> np.ndarray:
+        """Return ``model``'s joint positions for plant states ``x`` (..., 10), rad."""
+        return qpos_from_state(self._model, x)
+
+    def _load_state(self) -> None:
+        mujoco.mj_resetData(self._model, self._data)
+        if self.integrator == "stagewise":
+            # The kernel's closing stage writes the state and evaluates it (0 steps).
+            _advance(self._call, *self._arrays, self._x, self._voltage, 0, self.timestep,
+                     self._dcmotor, self._work)
+        else:
+            self._write_forces()
+            mujoco.mj_forward(self._model, self._data)
+
+    def _advance_period(self, u: np.ndarray) -> bool:
+        if self.integrator == "stagewise":
+            finite = _advance(self._call, *self._arrays, self._x, u, self.steps_per_period,
+                              self.timestep, self._dcmotor, self._work)
+        else:
+            for _ in range(self.steps_per_period):
+                self._mujoco_step(u)
+            finite = bool(np.all(np.isfinite(self._x)))
+        self._data.time = (self._steps_taken + 1) * self.control_period  # = self.time after
+        return finite
+
+    def _write_forces(self) -> None:
+        # State into mjData, with the layer's friction and torque for the held scheme.
+        data, p, x = self._data, self.params, self._x
+        data.qpos[self._qpos_adr] = x[0:4]
+        data.qvel[self._dof_adr] = x[4:8]
+        for j in range(2):
+            data.qfrc_applied[self._dof_adr[j]] = -p.c[j] * _coulomb_sign(
+                x[4 + j], p.coulomb_eps
+            )
+        if self._dcmotor:
+            data.act[self._act_adr] = x[8:10]
+            data.ctrl[self._ctrl_adr] = self._voltage
+        else:
+            data.ctrl[self._ctrl_adr] = np.asarray(p.Km) * x[8:10]
+
+    def _mujoco_step(self, u: np.ndarray) -> None:
+        # The held-force scheme in plain Python: the layer runs once per physics step.
+        data, p, x, dt = self._data, self.params, self._x, self.timestep
+        self._write_forces()
+        if not self._dcmotor:
+            for j in range(2):
+                # Exact current over the step with the rotor speed held; the torque is
+                # its mean over the step, the best a held force can do.
+                rate = p.R[j] / p.L[j]
+                target = (u[j] - p.Kb[j] * x[6 + j]) / p.R[j]
+                decay = math.exp(-rate * dt)
+                start = x[8 + j]
+                mean = target + (start - target) * (1.0 - decay) / (rate * dt)
+                data.ctrl[self._ctrl_adr[j]] = p.Km[j] * mean
+                x[8 + j] = target + (start - target) * decay
+        mujoco.mj_step(self._model, data)
+        x[0:4] = data.qpos[self._qpos_adr]
+        x[4:8] = data.qvel[self._dof_adr]
+        if self._dcmotor:
+            x[8:10] = data.act[self._act_adr]
