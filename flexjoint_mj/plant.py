@@ -70,8 +70,10 @@ from the continuous model (4.1e-4 rad at 0.5 ms, 1.1e-4 rad at 0.1 ms).
 MuJoCo positions from a state: ``qpos[model.jnt_qposadr[model.joint(name).id]]`` is
 state entry ``k`` for ``(name, k)`` in :data:`JOINT_STATE_INDEX` (velocities likewise
 at ``dofadr``, entry ``k + 4``), for both rotor mounts; :func:`qpos_from_state` does
-it for a whole trajectory. With ``rotor_mount="base"`` this is ``qpos = x[..., :4]``;
-with ``"link"`` the tree order changes and the function must be used.
+it for a whole trajectory (for rendering a recorded run in ``models/scene.xml``). With
+``rotor_mount="base"`` this is ``qpos = x[..., :4]``; with ``"link"`` the tree order
+is ``[q1, q2, qm2, qm1]`` and the function must be used. The way back is
+:meth:`MujocoPlant.state_from_data`.
 """
 
 from __future__ import annotations
@@ -83,6 +85,7 @@ from typing import Iterable
 
 import mujoco
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
@@ -327,8 +330,6 @@ def _call_model_data(typingctx, function, model, data):
     signature = types.void(types.intp, types.intp, types.intp)
 
     def codegen(context, builder, sig, args):
-        from llvmlite import ir
-
         pointer = ir.IntType(8).as_pointer()
         function_type = ir.FunctionType(ir.VoidType(), [pointer, pointer])
         callee = builder.inttoptr(args[0], function_type.as_pointer())
@@ -658,7 +659,7 @@ class MujocoPlant(_Plant):
         self._model = model = spec.compile()
         # A non-finite state must reach the plant's check, not be silently reset by mj_step.
         model.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_AUTORESET
-        self._data = data = mujoco.MjData(model)
+        self._data = mujoco.MjData(model)
         joints = [model.joint(name).id for name, _ in JOINT_STATE_INDEX]
         actuators = [model.actuator(name).id for name in _MOTORS]
         self._qpos_adr = np.array([model.jnt_qposadr[j] for j in joints], dtype=np.int64)
@@ -667,18 +668,38 @@ class MujocoPlant(_Plant):
         # Torque motors have no activation (actadr -1); index 0 is then never read.
         self._act_adr = np.array([max(int(model.actuator_actadr[a]), 0) for a in actuators],
                                  dtype=np.int64)
-        index = np.concatenate([self._qpos_adr, self._dof_adr, self._ctrl_adr, self._act_adr])
+        self._index = np.concatenate(
+            [self._qpos_adr, self._dof_adr, self._ctrl_adr, self._act_adr]
+        )
         p = self.params
-        constants = np.array([*p.c, p.coulomb_eps, *p.R, *p.L, *p.Kb, *p.Km], dtype=float)
+        self._constants = np.array([*p.c, p.coulomb_eps, *p.R, *p.L, *p.Kb, *p.Km], dtype=float)
         self._dcmotor = electrics == "dcmotor"
         self._work = np.zeros((5, len(dynamics.STATE_NAMES)))
-        # Views of mjData's arrays, fetched once: they live as long as ``data``.
-        self._arrays = ((data.qpos, data.qvel, data.qacc, data.ctrl, data.act, data.act_dot,
-                         data.qfrc_applied), index, constants)
-        if self.integrator == "stagewise":
-            self._call = np.array([_mj_forward_address(), model._address, data._address],
-                                  dtype=np.intp)
+        self._bind()
         self.reset()
+
+    def _bind(self) -> None:
+        # Views of mjData's arrays and the C addresses the compiled kernel writes
+        # through: valid while this model and data live, so never pickled (see below).
+        data = self._data
+        self._arrays = ((data.qpos, data.qvel, data.qacc, data.ctrl, data.act, data.act_dot,
+                         data.qfrc_applied), self._index, self._constants)
+        if self.integrator == "stagewise":
+            self._call = np.array(
+                [_mj_forward_address(), self._model._address, data._address], dtype=np.intp
+            )
+
+    def __getstate__(self) -> dict:
+        # A copied or unpickled plant gets its own model and data (MuJoCo pickles them);
+        # the addresses of the original must not travel with it.
+        state = self.__dict__.copy()
+        state.pop("_arrays", None)
+        state.pop("_call", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._bind()
 
     @property
     def model(self) -> "mujoco.MjModel":
@@ -693,6 +714,24 @@ class MujocoPlant(_Plant):
     def qpos_from_state(self, x) -> np.ndarray:
         """Return ``model``'s joint positions for plant states ``x`` (..., 10), rad."""
         return qpos_from_state(self._model, x)
+
+    def state_from_data(self) -> np.ndarray:
+        """Return the 10-state that ``data`` describes (rad, rad/s, A).
+
+        Angles and speeds come from ``qpos`` and ``qvel`` by joint name, currents from
+        the ``dcmotor`` activations, or with the python layer from the motor torques
+        ``ctrl = Km*i``. ``plant.reset(plant.state_from_data())`` adopts a state set in
+        ``data`` directly (a keyframe, say).
+        """
+        data = self._data
+        x = np.empty(len(dynamics.STATE_NAMES))
+        x[0:4] = data.qpos[self._qpos_adr]
+        x[4:8] = data.qvel[self._dof_adr]
+        if self._dcmotor:
+            x[8:10] = data.act[self._act_adr]
+        else:
+            x[8:10] = data.ctrl[self._ctrl_adr] / np.asarray(self.params.Km)
+        return x
 
     def _load_state(self) -> None:
         mujoco.mj_resetData(self._model, self._data)

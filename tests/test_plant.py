@@ -1,6 +1,8 @@
 """Both plants against a tight solve_ivp reference, closed forms and each other."""
 
+import copy
 import math
+import pickle
 
 import mujoco
 import numpy as np
@@ -334,6 +336,38 @@ def test_reset_maps_any_state_into_mujoco_and_back(rotor_mount, electrics):
     state = mj.step([3.0, -2.0])
     assert np.array_equal(data.qpos, mj.qpos_from_state(state))
     assert data.time == mj.time == pytest.approx(CONTROL_PERIOD, rel=1e-15)
+
+
+@pytest.mark.parametrize("electrics", plant.ELECTRICS)
+def test_state_from_data_reads_the_state_back(electrics):
+    mj = plant.MujocoPlant(rotor_mount="link", electrics=electrics)
+    for _ in range(20):
+        state = mj.step([12.0, -7.0])
+    back = mj.state_from_data()
+    assert np.array_equal(back[:8], state[:8])  # copied numbers
+    # Python layer: i = ctrl / Km with ctrl = Km * i, one rounding each way.
+    np.testing.assert_allclose(back[8:], state[8:], rtol=1e-15, atol=0)
+    # Adopting a state set in data directly: the home keyframe.
+    mujoco.mj_resetDataKeyframe(mj.model, mj.data, mj.model.key("home").id)
+    assert np.array_equal(mj.reset(mj.state_from_data()), dynamics.rest_state())
+
+
+@pytest.mark.parametrize("duplicate", [copy.deepcopy, lambda p: pickle.loads(pickle.dumps(p))],
+                         ids=["deepcopy", "pickle"])
+def test_copied_plant_is_independent_and_equal(duplicate):
+    # The compiled kernel writes through C addresses; a copy must use its own data.
+    original = plant.MujocoPlant()
+    for _ in range(30):
+        original.step([10.0, -5.0])
+    twin = duplicate(original)
+    assert twin.data is not original.data
+    start, shown = twin.state, twin.data.qpos.copy()
+    ahead = [original.step([3.0, 3.0]) for _ in range(50)]
+    # Stepping the original left the copy's state and MuJoCo data alone.
+    assert np.array_equal(twin.state, start) and np.array_equal(twin.data.qpos, shown)
+    behind = [twin.step([3.0, 3.0]) for _ in range(50)]
+    assert np.array_equal(ahead, behind)
+    assert twin.time == original.time
 
 
 def test_qpos_from_state_is_batched():
