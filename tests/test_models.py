@@ -127,12 +127,12 @@ def test_camera_frames_the_whole_workspace(camera, aspect):
     assert np.ptp(y_image) > 1.0
 
 
-def render_or_skip(model, data, camera):
+def renderer_or_skip(model):
+    # Only creating the GL context may fail for want of a backend; rendering errors
+    # after that are real failures.
     try:
-        with mujoco.Renderer(model, 120, 160) as renderer:
-            renderer.update_scene(data, camera=camera)
-            return renderer.render().copy()
-    except Exception as error:  # noqa: BLE001 (any GL failure means: no backend here)
+        return mujoco.Renderer(model, 120, 160)
+    except Exception as error:  # noqa: BLE001 (any GL context failure: no backend here)
         pytest.skip(f"no off-screen OpenGL backend: {error}")
 
 
@@ -140,10 +140,12 @@ def test_side_camera_sees_the_arm_move():
     model = mujoco.MjModel.from_xml_path(str(plant.SCENE_XML))
     data = mujoco.MjData(model)
     images = []
-    for q in [(0.0, 0.0), (math.pi / 2, 0.0), (-math.pi / 2, 0.0)]:
-        data.qpos[:] = plant.qpos_from_state(model, dynamics.rest_state(q))
-        mujoco.mj_forward(model, data)
-        images.append(render_or_skip(model, data, "side").astype(int))
+    with renderer_or_skip(model) as renderer:
+        for q in [(0.0, 0.0), (math.pi / 2, 0.0), (-math.pi / 2, 0.0)]:
+            data.qpos[:] = plant.qpos_from_state(model, dynamics.rest_state(q))
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data, camera="side")
+            images.append(renderer.render().astype(int))  # astype copies the reused buffer
     for a, b in [(0, 1), (0, 2), (1, 2)]:
         changed = np.any(np.abs(images[a] - images[b]) > 30, axis=-1).mean()
         assert changed > 0.005  # at least 0.5 % of the pixels: the arm moved in view

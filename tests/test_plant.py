@@ -63,7 +63,11 @@ def reference_derivative(params):
 
 
 def reference_trajectory(params, voltages, x0):
-    """LSODA at rtol 1e-10, restarted at every control period (the voltage jumps there)."""
+    """LSODA at rtol 1e-10, restarted at every control period (the voltage jumps there).
+
+    Its own error, measured against DOP853 at rtol 1e-12 on the same profile: 3.5e-13 rad
+    (eps = 1e-2) and 8e-13 rad (eps = 1e-3), far below every bound checked against it.
+    """
     derivative = reference_derivative(params)
     x = np.array(x0, dtype=float)
     out = [x]
