@@ -6,7 +6,7 @@ kernels evaluate one system from its parameter row in well under a microsecond.
 They compute the same numbers as the numpy path (same clipping, same log-form
 firing relative to the strongest rule, same reducers), equal to it within 1e-12.
 
-All are plain ``@njit(cache=True)`` functions without heap allocation, so other
+All are plain ``@njit(cache=True, error_model="numpy")`` functions without heap allocation, so other
 compiled code (the batched closed-loop twin) can call them in its inner loop.
 Arguments, in order:
 
@@ -92,7 +92,7 @@ def work_buffer(rules: int) -> np.ndarray:
     return np.empty((3, rules))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clip(value, limit):
     if value > limit:
         return limit
@@ -101,20 +101,20 @@ def _clip(value, limit):
     return value
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _relative(log):
     """Firing relative to the strongest rule; subnormal values count as zero."""
     firing = math.exp(log)
     return firing if firing >= _TINY else 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _square(distance, sigma):
     scaled = distance / sigma
     return scaled * scaled
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _grades(mf, x1, x2, stride, width):
     """The six squared standardised distances ((x - m) / sigma)**2, x1's N Z P then x2's.
 
@@ -130,7 +130,7 @@ def _grades(mf, x1, x2, stride, width):
             _square(x2 - mf[half + 2 * stride], mf[half + 2 * stride + width]))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def t1_eval(mf, x1, x2, antecedents, consequents):
     """Type-1 TSK output at one input pair (see the module docstring)."""
     if x1 != x1 or x2 != x2:
@@ -155,7 +155,7 @@ def t1_eval(mf, x1, x2, antecedents, consequents):
     return num / den
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _it2_table(mf, x1, x2, antecedents, consequents, work):
     """Fill work with consequents and relative firing intervals, in rule order."""
     lower = _grades(mf, x1, x2, 3, 1)
@@ -174,7 +174,7 @@ def _it2_table(mf, x1, x2, antecedents, consequents, work):
         work[2, r] = _relative(work[2, r] - strongest)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _sort_table(work, rules):
     """Stable insertion sort of the table's columns by consequent (rules <= a dozen)."""
     for i in range(1, rules):
@@ -192,7 +192,7 @@ def _sort_table(work, rules):
         work[2, j + 1] = upper
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _base(work, rules):
     num = 0.0
     den = 0.0
@@ -202,7 +202,7 @@ def _base(work, rules):
     return num, den
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _exact(work, rules):
     """Every switch point of the sorted table; min for yl, max for yr."""
     base_num, base_den = _base(work, rules)
@@ -227,7 +227,7 @@ def _exact(work, rules):
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _eiasc(work, rules):
     """Wu and Nie's EIASC on the sorted table, with its early stop."""
     base_num, base_den = _base(work, rules)
@@ -255,7 +255,7 @@ def _eiasc(work, rules):
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _weight(work, r, sign, masked, reference, offset, mode, split):
     """Weight of rule r: the KM mask's if ``masked``, else the first weighting.
 
@@ -274,7 +274,7 @@ def _weight(work, r, sign, masked, reference, offset, mode, split):
     return work[2, r] if upper else work[1, r]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _karnik_mendel(work, rules, sign, mode, split):
     """KM iterations for yl (sign 1) or -yr (sign -1), as the numpy path's.
 
@@ -322,7 +322,7 @@ def _karnik_mendel(work, rules, sign, mode, split):
     return sign * (reference + offset)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _nie_tan(work, rules):
     num = 0.0
     den = 0.0
@@ -333,7 +333,7 @@ def _nie_tan(work, rules):
     return num / den
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work):
     """Type-reduced interval ``(yl, yr)`` at one input pair (module docstring)."""
     left, right = _interval(mf, x1, x2, antecedents, consequents, method, work)
@@ -343,7 +343,7 @@ def it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work):
     return left, right
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _interval(mf, x1, x2, antecedents, consequents, method, work):
     if x1 != x1 or x2 != x2:
         return math.nan, math.nan
@@ -367,7 +367,7 @@ def _interval(mf, x1, x2, antecedents, consequents, method, work):
     return _exact(work, rules)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def it2_eval(mf, x1, x2, antecedents, consequents, method, work):
     """Crisp type-2 output ``(yl + yr) / 2`` (Nie-Tan's for method 4) at one input pair."""
     left, right = it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work)
@@ -376,7 +376,7 @@ def it2_eval(mf, x1, x2, antecedents, consequents, method, work):
     return 0.5 * (left + right)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def joint_voltage(it2, mf, k1, k2, k0, voltage_limit, z1, z2, antecedents, consequents,
                   method, work):
     """One joint's saturated voltage for errors z1 (rad) and z2 (rad/s), eq. 31 and 23."""
@@ -389,7 +389,7 @@ def joint_voltage(it2, mf, k1, k2, k0, voltage_limit, z1, z2, antecedents, conse
     return _clip(k0 * y, voltage_limit)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def controller_voltages(it2, params, scales, voltage_limit, q_ref, dq_ref, q, dq,
                         antecedents, consequents, method, work, out):
     """Both joints' voltages into ``out`` (z1 = q_ref - q, z2 = dq_ref - dq, eq. 32-33)."""
@@ -399,14 +399,14 @@ def controller_voltages(it2, params, scales, voltage_limit, q_ref, dq_ref, q, dq
                                antecedents, consequents, method, work)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def t1_eval_many(mf, x1, x2, antecedents, consequents, out):
     """:func:`t1_eval` over rows: ``mf (n, 12)``, ``x1, x2, out (n,)``."""
     for i in range(mf.shape[0]):
         out[i] = t1_eval(mf[i], x1[i], x2[i], antecedents, consequents)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def it2_interval_eval_many(mf, x1, x2, antecedents, consequents, method, work,
                            out_left, out_right):
     """:func:`it2_interval_eval` over rows: ``mf (n, 18)``, ``x1, x2, out_* (n,)``."""
@@ -415,7 +415,7 @@ def it2_interval_eval_many(mf, x1, x2, antecedents, consequents, method, work,
             mf[i], x1[i], x2[i], antecedents, consequents, method, work)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def it2_eval_many(mf, x1, x2, antecedents, consequents, method, work, out):
     """:func:`it2_eval` over rows: ``mf (n, 18)``, ``x1, x2, out (n,)``."""
     for i in range(mf.shape[0]):

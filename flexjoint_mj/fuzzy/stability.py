@@ -28,7 +28,7 @@ from flexjoint_mj.fuzzy.controller import FuzzyController, JointController
 from flexjoint_mj.fuzzy.inference import it2_weights, t1_weights
 from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.systems import IT2FLC, T1FLC
-from flexjoint_mj.fuzzy.type_reduction import check_type_reduction, interval_rules_first
+from flexjoint_mj.fuzzy.type_reduction import check_type_reduction, exact_switch_points
 from flexjoint_mj.params import PAPER_PLANT
 
 __all__ = [
@@ -97,18 +97,25 @@ def it2_decomposition(mf: Any, x1: Any, x2: Any, rules: RuleBase = PAPER_RULES,
     """
     check_type_reduction(type_reduction)
     table, _, shape = it2_weights(mf, x1, x2, rules)
-    y, fl, fu = table
     if type_reduction == "nie-tan":
-        c = _averages(rules, fl + fu)
+        c = _averages(rules, table[1] + table[2])
     else:
-        yl, yr = interval_rules_first(table, "exact")
-        # The optimal weighting of yl is upper firing for consequents below yl and
-        # lower above (eq. 16); a consequent equal to yl does not move the average,
-        # whichever weight it gets. Mirrored for yr (eq. 17, corrected).
-        left = np.where(y <= yl, fu, fl)
-        right = np.where(y >= yr, fu, fl)
-        c = 0.5 * (_averages(rules, left) + _averages(rules, right))
+        # The weightings of yl (upper firing on the sorted rules up to its switch
+        # point, eq. 16) and of yr (upper from its switch point on, eq. 17 corrected),
+        # taken from the enumeration itself: re-deriving them by comparing consequents
+        # with yl and yr would misplace a rule whose consequent equals an end to rounding.
+        (_, fl, fu), order, left_k, right_k = exact_switch_points(table)
+        index = np.arange(len(rules))[:, None]
+        left = np.where(index <= left_k, fu, fl)
+        right = np.where(index >= right_k, fu, fl)
+        coefficients = rules.consequent_array[order]  # (rules, batch, 3), sorted order
+        c = 0.5 * (_sorted_averages(coefficients, left) + _sorted_averages(coefficients, right))
     return c[0].reshape(shape), c[1].reshape(shape), c[2].reshape(shape)
+
+
+def _sorted_averages(coefficients: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted averages ``(3, batch)`` of per-evaluation coefficients ``(rules, batch, 3)``."""
+    return (np.sum(weights[..., None] * coefficients, axis=0) / np.sum(weights, axis=0)[:, None]).T
 
 
 def decomposition(system: T1FLC | IT2FLC | JointController, x1: Any, x2: Any

@@ -69,6 +69,7 @@ __all__ = [
     "nie_tan",
     "interval_rules_first",
     "nie_tan_rules_first",
+    "exact_switch_points",
 ]
 
 TYPE_REDUCERS = ("km", "ekm", "eiasc", "exact", "nie-tan")
@@ -191,8 +192,38 @@ def nie_tan_rules_first(table: np.ndarray) -> np.ndarray:
 
 def _sort(table: np.ndarray) -> np.ndarray:
     """The table with each evaluation's consequents ascending (rules permuted alike)."""
+    return _sort_with_order(table)[0]
+
+
+def _sort_with_order(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(table[0], axis=0, kind="stable")
-    return table[:, order, np.arange(table.shape[2])]
+    return table[:, order, np.arange(table.shape[2])], order
+
+
+def exact_switch_points(table: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the sorted table and the switch points of ``yl`` and ``yr`` found by enumeration.
+
+    Parameters
+    ----------
+    table : ndarray, shape ``(3, rules, batch)``
+        Rules-first consequents and firing intervals (:func:`interval_rules_first`).
+
+    Returns
+    -------
+    (ndarray, ndarray, ndarray, ndarray)
+        ``sorted_table`` (consequents ascending), ``order`` (rule index of each
+        sorted position, ``(rules, batch)``), and ``left``, ``right`` ``(batch,)``:
+        ``yl`` weights sorted rules ``0..left`` by the upper firing and the rest by
+        the lower, ``yr`` weights rules ``right..`` by the upper and the rest by the
+        lower. These are the weightings behind :func:`interval_rules_first`'s
+        ``"exact"`` values, so a decomposition built on them reproduces them.
+    """
+    sorted_table, order = _sort_with_order(table)
+    left, right = _switch_averages(*sorted_table)
+    left = np.where(np.isnan(left), np.inf, left)
+    right = np.where(np.isnan(right), -np.inf, right)
+    return sorted_table, order, np.argmin(left, axis=0), np.argmax(right, axis=0)
 
 
 @functools.lru_cache(maxsize=16)

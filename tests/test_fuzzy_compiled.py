@@ -1,0 +1,187 @@
+"""The numba kernels: same numbers as the numpy path, usable from njit code, no allocation."""
+
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+from numba import njit
+
+from flexjoint_mj.fuzzy import (
+    PAPER_RULES,
+    TYPE_REDUCERS,
+    FuzzyController,
+    RuleBase,
+    it2_interval,
+    it2_output,
+    t1_output,
+)
+from flexjoint_mj.fuzzy import compiled
+from test_fuzzy_reference import random_it2_vectors, random_t1_vectors
+
+ANTECEDENTS = PAPER_RULES.antecedent_array
+CONSEQUENTS = PAPER_RULES.consequent_array
+
+
+def _cases(seed, n=200):
+    rng = np.random.default_rng(seed)
+    vectors = np.concatenate((random_it2_vectors(rng, n), random_it2_vectors(rng, n, narrow=True)))
+    x1, x2 = rng.uniform(-1.3, 1.3, (2, 2 * n))
+    return vectors, x1, x2
+
+
+@pytest.mark.parametrize("method", TYPE_REDUCERS)
+def test_it2_kernels_equal_numpy(method):
+    vectors, x1, x2 = _cases(0)
+    code = compiled.method_code(method)
+    work = compiled.work_buffer(len(PAPER_RULES))
+    out = np.empty(len(x1))
+    compiled.it2_eval_many(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, code, work, out)
+    # Same operations in a different summation order: rounding of terms <= 160.
+    np.testing.assert_allclose(out, it2_output(vectors, x1, x2, type_reduction=method),
+                               rtol=0, atol=1e-12)
+    if method != "nie-tan":
+        left, right = np.empty(len(x1)), np.empty(len(x1))
+        compiled.it2_interval_eval_many(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, code,
+                                        work, left, right)
+        yl, yr = it2_interval(vectors, x1, x2, type_reduction=method)
+        np.testing.assert_allclose(left, yl, rtol=0, atol=1e-12)  # as above
+        np.testing.assert_allclose(right, yr, rtol=0, atol=1e-12)
+
+
+def test_t1_kernel_equals_numpy():
+    rng = np.random.default_rng(1)
+    vectors = random_t1_vectors(rng, 400)
+    x1, x2 = rng.uniform(-1.3, 1.3, (2, 400))
+    out = np.empty(400)
+    compiled.t1_eval_many(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, out)
+    # Rounding of nine weighted terms of size <= 160 in another order.
+    np.testing.assert_allclose(out, t1_output(vectors, x1, x2), rtol=0, atol=1e-12)
+
+
+def test_other_rule_base_in_the_kernels():
+    rng = np.random.default_rng(2)
+    base = RuleBase(tuple(map(tuple, rng.integers(0, 3, (5, 2)))),
+                    tuple(map(tuple, rng.normal(size=(5, 3)))))
+    vectors, x1, x2 = _cases(3, 50)
+    work = compiled.work_buffer(5)
+    out = np.empty(len(x1))
+    for method in TYPE_REDUCERS:
+        compiled.it2_eval_many(vectors, x1, x2, base.antecedent_array, base.consequent_array,
+                               compiled.method_code(method), work, out)
+        # Consequents of size ~1: rounding only.
+        np.testing.assert_allclose(out, it2_output(vectors, x1, x2, base, method),
+                                   rtol=0, atol=1e-12)
+
+
+def test_nan_and_nie_tan_interval():
+    mf = random_it2_vectors(np.random.default_rng(4), 1)[0]
+    work = compiled.work_buffer(9)
+    for method in TYPE_REDUCERS:
+        code = compiled.method_code(method)
+        assert np.isnan(compiled.it2_eval(mf, np.nan, 0.1, ANTECEDENTS, CONSEQUENTS, code, work))
+    t1 = random_t1_vectors(np.random.default_rng(4), 1)[0]
+    assert np.isnan(compiled.t1_eval(t1, 0.2, np.nan, ANTECEDENTS, CONSEQUENTS))
+    left, right = compiled.it2_interval_eval(mf, 0.2, 0.1, ANTECEDENTS, CONSEQUENTS, 4, work)
+    assert left == right  # documented: Nie-Tan has no interval, both ends are its output
+
+
+def test_kernels_are_callable_from_other_njit_code():
+    @njit
+    def average_voltage(params, z1, z2, antecedents, consequents, work):
+        total = 0.0
+        for i in range(z1.shape[0]):
+            total += compiled.joint_voltage(True, params, 2.0, 0.5, 10.0, 40.0, z1[i], z2[i],
+                                            antecedents, consequents, 3, work)
+        return total / z1.shape[0]
+
+    rng = np.random.default_rng(5)
+    mf = random_it2_vectors(rng, 1)[0]
+    z1, z2 = rng.uniform(-1, 1, (2, 64))
+    got = average_voltage(mf, z1, z2, ANTECEDENTS, CONSEQUENTS, compiled.work_buffer(9))
+    x1, x2 = np.clip(2.0 * z1, -1, 1), np.clip(0.5 * z2, -1, 1)
+    expected = np.mean(np.clip(10.0 * it2_output(mf, x1, x2, type_reduction="exact"), -40, 40))
+    # Rounding of the fuzzy outputs (1e-12 of ~10 V) averaged over 64 values.
+    assert got == pytest.approx(expected, abs=1e-10)
+
+
+def test_joint_voltage_saturates_and_scales():
+    mf = random_it2_vectors(np.random.default_rng(6), 1)[0]
+    work = compiled.work_buffer(9)
+    for method in TYPE_REDUCERS:
+        code = compiled.method_code(method)
+        u = compiled.joint_voltage(True, mf, 3.0, 0.2, 1e4, 40.0, 0.9, -0.5, ANTECEDENTS,
+                                   CONSEQUENTS, code, work)
+        assert abs(u) == 40.0  # exactly the limit: the clip returns it
+        u = compiled.joint_voltage(True, mf, 3.0, 0.2, 0.01, 40.0, 0.1, -0.5, ANTECEDENTS,
+                                   CONSEQUENTS, code, work)
+        expected = 0.01 * it2_output(mf, 0.3, -0.1, type_reduction=method)
+        assert u == pytest.approx(expected, abs=1e-14)  # rounding of y (1e-12) times 0.01
+
+
+def test_controller_kernel_equals_the_batched_controller():
+    rng = np.random.default_rng(7)
+    for kind, size in (("t1", 15), ("it2", 21)):
+        for method in (TYPE_REDUCERS if kind == "it2" else ("km",)):
+            joints = [random_t1_vectors(rng, 2) if kind == "t1" else random_it2_vectors(rng, 2)]
+            gains = np.exp(rng.uniform(np.log(0.1), np.log(100.0), (2, 3)))
+            v = np.concatenate([np.concatenate((joints[0][j], gains[j])) for j in range(2)])
+            controller = FuzzyController.from_vector(kind, v, type_reduction=method)
+            states = rng.uniform(-0.5, 0.5, (4, 30, 2))
+            batched = controller(*states)
+            single = np.array([controller(*(s[i] for s in states)) for i in range(30)])
+            # One compiled kernel against the numpy path: rounding of k0*y, k0 <= 100.
+            np.testing.assert_allclose(single, batched, rtol=0, atol=1e-10)
+            assert np.abs(batched).max() <= 40.0
+
+
+def test_unknown_method_name_refused():
+    with pytest.raises(ValueError, match=r"type_reduction = 'wm'"):
+        compiled.method_code("wm")
+
+
+def test_kernels_do_not_allocate():
+    # NRT statistics count every heap allocation of compiled code (also the wrapping of
+    # each array argument on a call from Python); they must be read in a fresh
+    # interpreter started with NUMBA_NRT_STATS=1. An njit driver repeats the kernels
+    # in its own loop: if they allocated, 101 rounds would count more than one.
+    script = textwrap.dedent("""
+        import numpy as np
+        from numba import njit
+        from numba.core.runtime import rtsys
+        from flexjoint_mj.fuzzy import PAPER_RULES, compiled
+
+        @njit
+        def rounds(n, mf1, mf2, params, t1_params, scales, x, z, a, c, work, out):
+            total = 0.0
+            for _ in range(n):
+                for method in range(5):
+                    total += compiled.it2_eval(mf2, 0.3, -0.2, a, c, method, work)
+                    compiled.controller_voltages(True, params, scales, 40.0, x, z, z, z,
+                                                 a, c, method, work, out)
+                    total += out[0]
+                total += compiled.t1_eval(mf1, 0.3, -0.2, a, c)
+                compiled.controller_voltages(False, t1_params, scales, 40.0, x, z, z, z,
+                                             a, c, 0, work, out)
+            return total
+
+        mf2 = np.array([-1, .3, .5, 0, .3, .5, 1, .3, .5] * 2)
+        mf1 = np.array([-1, .4, 0, .4, 1, .4] * 2)
+        args = (mf1, mf2, np.stack([mf2, mf2]), np.stack([mf1, mf1]), np.ones((2, 3)),
+                np.array([0.3, -0.2]),
+                np.zeros(2), PAPER_RULES.antecedent_array, PAPER_RULES.consequent_array,
+                compiled.work_buffer(9), np.empty(2))
+        rounds(1, *args)  # compile first
+        counts = []
+        for n in (1, 101):
+            before = rtsys.get_allocation_stats().alloc
+            rounds(n, *args)
+            counts.append(rtsys.get_allocation_stats().alloc - before)
+        print(counts[1] - counts[0])
+    """)
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                            env=env, check=True)
+    assert result.stdout.strip() == "0"  # exact: a count of allocations
