@@ -145,3 +145,274 @@ def test_bad_shapes_are_refused(bad, match):
 def test_bad_step_is_refused():
     with pytest.raises(ValueError, match="dt"):
         pk.rk4_step_batch(np.zeros(10), np.zeros(2), 0.0)
+
+
+# -- closed loops ---------------------------------------------------------------------
+
+import flexjoint_mj  # noqa: E402,F401  (GL backend before mujoco)
+from flexjoint_mj.baselines import PDController  # noqa: E402
+from flexjoint_mj.closed_loop import run  # noqa: E402
+from flexjoint_mj.fuzzy import FuzzyController  # noqa: E402
+from flexjoint_mj.metrics import compute_metrics  # noqa: E402
+from flexjoint_mj.plant import AnalyticPlant, MujocoPlant  # noqa: E402
+from flexjoint_mj.scenarios import get_scenario, with_duration  # noqa: E402
+from flexjoint_mj.search_space import search_space  # noqa: E402
+from flexjoint_mj.signals import Disturbance  # noqa: E402
+from flexjoint_mj.twin import BatchResult, ControllerBatch, simulate_batch  # noqa: E402
+
+# Agreement of the twin with the per-step path: both integrate the same equations
+# with the same RK4 and evaluate the same compiled inference, so they differ only by
+# the rounding of numba's and numpy's libm; over a stable 10,000-step loop that stays
+# near 1e-13 (measured), and 1e-9 is the issue's requirement.
+SAME_LOOP_RTOL = 1e-9
+
+
+def _t1_vector(k1, k2, k0, sigma=0.4):
+    return [-1.0, sigma, 0.0, sigma, 1.0, sigma] * 2 + [k1, k2, k0]
+
+
+def _it2_vector(k1, k2, k0, lower=0.3, upper=0.5):
+    return [-1.0, lower, upper, 0.0, lower, upper, 1.0, lower, upper] * 2 + [k1, k2, k0]
+
+
+# Stable controllers of each kind (NOTES.md: Kp = 150 k0 k1 and Kd = 10 k0 k2 inside
+# the stable band), different per joint so that joint mix-ups show.
+T1_VECTOR = np.array(_t1_vector(0.05, 0.02, 5.0) + _t1_vector(0.04, 0.03, 6.0))
+IT2_VECTOR = np.array(_it2_vector(0.05, 0.02, 5.0) + _it2_vector(0.04, 0.03, 6.0, 0.2, 0.45))
+PD_VECTOR = np.array([20.0, 2.0, 15.0, 1.5])
+SHORT_S = 2.0  # s: per-step AnalyticPlant runs cost 0.25 s per simulated second
+
+
+def _per_step_controller(kind, vector, type_reduction="km", gravity_compensation=False):
+    if kind == "pd":
+        return PDController.from_vector(vector, gravity_compensation=gravity_compensation)
+    return FuzzyController.from_vector(kind, vector, type_reduction=type_reduction)
+
+
+def _vector(kind):
+    return {"t1": T1_VECTOR, "it2": IT2_VECTOR, "pd": PD_VECTOR}[kind]
+
+
+@pytest.mark.parametrize("scenario_name", ["setpoint", "sine"])
+@pytest.mark.parametrize("kind, type_reduction", [("t1", "km"), ("it2", "km"), ("it2", "exact")])
+@pytest.mark.parametrize("modifier", [{}, {"disturbance": Disturbance(2.0)}, {"delay_s": 0.2}])
+def test_twin_equals_the_per_step_loop_on_the_analytic_plant(scenario_name, kind,
+                                                             type_reduction, modifier):
+    scenario = with_duration(get_scenario(scenario_name), SHORT_S)
+    vector = _vector(kind)
+    controller = _per_step_controller(kind, vector, type_reduction)
+    expected = compute_metrics(run(AnalyticPlant(), controller, scenario, **modifier)).mrse
+    batch = ControllerBatch(kind, vector, type_reduction=type_reduction)
+    result = simulate_batch(batch, scenario, **modifier)
+    assert result.mrse.shape == ()
+    assert not result.failed
+    assert float(result.mrse) == pytest.approx(expected, rel=SAME_LOOP_RTOL)
+
+
+@pytest.mark.parametrize("gravity_compensation", [False, True])
+def test_pd_twin_equals_the_per_step_pd_loop(gravity_compensation):
+    scenario = with_duration(get_scenario("tracking"), SHORT_S)
+    # The tracking scenario with the paper's stiff friction (eps = 1e-3) is chaotic
+    # at rest (see test_tracking_at_default_friction_is_chaotic); eps = 1e-2 is not.
+    params = PAPER_PLANT.replace(coulomb_eps=1e-2)
+    controller = _per_step_controller("pd", PD_VECTOR, gravity_compensation=gravity_compensation)
+    expected = compute_metrics(run(AnalyticPlant(params), controller, scenario)).mrse
+    batch = ControllerBatch("pd", PD_VECTOR, gravity_compensation=gravity_compensation)
+    result = simulate_batch(batch, scenario, params=params)
+    assert float(result.mrse) == pytest.approx(expected, rel=SAME_LOOP_RTOL)
+
+
+def test_tracking_at_default_friction_is_chaotic():
+    """Why the 1e-9 agreement is tested away from sticking joints.
+
+    RK4 at 0.5 ms is outside its stability region for the Coulomb friction's slope
+    c/eps = 5000 N·m·s/rad near zero velocity, so a joint at rest chatters, and the
+    chatter amplifies rounding: one ulp of K moves the MRSE of the per-step path itself
+    by far more than 1e-9. The twin stays within that same spread.
+    """
+    scenario = with_duration(get_scenario("tracking"), 4.0)
+    batch = ControllerBatch("t1", T1_VECTOR)
+    nudged = PAPER_PLANT.replace(K=tuple(np.nextafter(np.asarray(PAPER_PLANT.K), np.inf)))
+    reference = simulate_batch(batch, scenario, backend="numpy")
+    reference_nudged = simulate_batch(batch, scenario, backend="numpy", params=nudged)
+    twin = simulate_batch(batch, scenario)
+    spread = abs(float(reference_nudged.mrse) / float(reference.mrse) - 1.0)
+    gap = abs(float(twin.mrse) / float(reference.mrse) - 1.0)
+    assert spread > 1e-11
+    # 1e-5: a few orders above the measured spread (1e-8 .. 1e-6), far below a real
+    # modelling difference.
+    assert gap < 1e-5
+
+
+def _sane_batch(kind, count, seed):
+    """Random MFs from the search space, with gains in the stable band."""
+    rng = np.random.default_rng(seed)
+    space = search_space(kind)
+    vectors = space.decode(rng.uniform(size=(count, space.dims)))
+    per_joint = space.dims // 2
+    for joint in range(2):
+        gains = slice(joint * per_joint + per_joint - 3, joint * per_joint + per_joint)
+        vectors[:, gains] = np.column_stack([rng.uniform(0.02, 0.08, count),
+                                             rng.uniform(0.01, 0.04, count),
+                                             rng.uniform(3.0, 8.0, count)])
+    return vectors
+
+
+@pytest.mark.parametrize("kind", ["t1", "it2", "pd"])
+def test_compiled_equals_numpy_reference_with_per_run_plants(kind):
+    scenario = with_duration(get_scenario("setpoint"), SHORT_S)
+    vectors = (_sane_batch(kind, 6, seed=11) if kind != "pd"
+               else np.random.default_rng(2).uniform([5, 0.5, 5, 0.5], [40, 3, 40, 3], (6, 4)))
+    rng = np.random.default_rng(5)
+    # Monte-Carlo plants: +-20 % on masses, stiffness and resistance. Friction eps is
+    # 1e-2 so that no run chatters at rest (test_tracking_at_default_friction_is_chaotic)
+    # and the whole state series can be compared, not only the MRSE.
+    plants = [PAPER_PLANT.replace(m=tuple(np.asarray(PAPER_PLANT.m) * rng.uniform(0.8, 1.2, 2)),
+                                  K=float(500 * rng.uniform(0.8, 1.2)),
+                                  R=float(1.6 * rng.uniform(0.8, 1.2)), coulomb_eps=1e-2)
+              for _ in range(3)] * 2
+    batch = ControllerBatch(kind, vectors, gravity_compensation=(kind == "pd"))
+    compiled = simulate_batch(batch, scenario, params=plants, record=True,
+                              disturbance=Disturbance(1.0), delay_s=0.05)
+    reference = simulate_batch(batch, scenario, params=plants, record=True,
+                               disturbance=Disturbance(1.0), delay_s=0.05, backend="numpy")
+    assert not np.any(compiled.failed)
+    np.testing.assert_allclose(compiled.mrse, reference.mrse, rtol=SAME_LOOP_RTOL)
+    # States: rounding differences of 1e-13 rad grow to the 1e-10 level over the run;
+    # 1e-8 absolute (rad, rad/s, A) is far below any modelling difference.
+    np.testing.assert_allclose(compiled.state, reference.state, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(compiled.voltage, reference.voltage, rtol=0, atol=1e-6)
+    # Each run's own plant really is simulated: the same controller on another plant
+    # gives another MRSE.
+    alone = simulate_batch(ControllerBatch(kind, vectors[:1], gravity_compensation=(kind == "pd")),
+                           scenario, params=plants[1], disturbance=Disturbance(1.0), delay_s=0.05)
+    assert abs(float(alone.mrse[0]) / compiled.mrse[0] - 1.0) > 1e-6
+
+
+@pytest.mark.parametrize("kind", ["t1", "it2"])
+def test_twin_agrees_with_mujoco_within_one_percent(kind):
+    scenario = get_scenario("setpoint")
+    controller = _per_step_controller(kind, _vector(kind))
+    mujoco_mrse = compute_metrics(run(MujocoPlant(), controller, scenario)).mrse
+    twin = simulate_batch(ControllerBatch(kind, _vector(kind)), scenario)
+    # The issue's bound; the measured gap is of order 1e-12 (MuJoCo's stage-wise RK4).
+    assert float(twin.mrse) == pytest.approx(mujoco_mrse, rel=1e-2)
+
+
+def test_divergence_is_flagged_and_costed_infinite():
+    scenario = with_duration(get_scenario("setpoint"), 1.0)
+    # A 1e-8 kg·m² rotor makes the rotor mode far too fast for RK4 at 0.5 ms.
+    stiff = PAPER_PLANT.replace(J=1e-8)
+    batch = ControllerBatch("t1", np.stack([T1_VECTOR, T1_VECTOR]))
+    for backend in ("compiled", "numpy"):
+        result = simulate_batch(batch, scenario, params=[PAPER_PLANT, stiff], record=True,
+                                backend=backend)
+        assert result.failed.tolist() == [False, True]
+        assert np.isfinite(result.mrse[0]) and result.mrse[1] == np.inf
+        assert 0.0 < result.failure_time_s[1] < 0.1 and np.isnan(result.failure_time_s[0])
+        stop = int(round(result.failure_time_s[1] / 1e-3))
+        assert np.all(np.isnan(result.state[1, stop:]))
+        assert np.all(np.isfinite(result.state[1, :stop]))
+        metrics = result.metric_arrays()
+        assert np.isnan(metrics["mrse"][1]) and np.isfinite(metrics["mrse"][0])
+    per_step = run(AnalyticPlant(stiff), _per_step_controller("t1", T1_VECTOR), scenario)
+    assert per_step.diverged
+    assert per_step.meta["stop_time_s"] == pytest.approx(float(result.failure_time_s[1]),
+                                                         abs=1e-12)
+
+
+def test_batch_shape_threads_and_batch_composition_change_nothing():
+    scenario = with_duration(get_scenario("sine"), 1.0)
+    vectors = _sane_batch("it2", 6, seed=3).reshape(2, 3, 42)
+    batch = ControllerBatch("it2", vectors)
+    together = simulate_batch(batch, scenario, record=True, threads=2)
+    alone = simulate_batch(batch, scenario, record=True, threads=1)
+    assert together.mrse.shape == (2, 3)
+    assert together.state.shape == (2, 3, 1001, 10)
+    assert together.voltage.shape == together.controller_voltage.shape == (2, 3, 1001, 2)
+    # Each run is its own deterministic loop: exact equality is owed.
+    assert np.array_equal(together.mrse, alone.mrse)
+    assert np.array_equal(together.state, alone.state)
+    single = simulate_batch(ControllerBatch("it2", vectors[1, 2]), scenario)
+    assert float(single.mrse) == together.mrse[1, 2]
+
+
+def test_results_feed_the_shared_metrics_and_trajectories():
+    scenario = with_duration(get_scenario("setpoint"), 3.0)
+    batch = ControllerBatch("t1", np.stack([T1_VECTOR, 0.5 * T1_VECTOR + 0.5 * T1_VECTOR]))
+    result = simulate_batch(batch, scenario, record=True, delay_s=0.01,
+                            disturbance=Disturbance(4.0))
+    assert isinstance(result, BatchResult)
+    arrays = result.metric_arrays()
+    # MRSE from the recorded errors (numpy's pairwise sum) and from the kernel's running
+    # sum differ by rounding of a 3001-term mean only.
+    np.testing.assert_allclose(arrays["mrse"], result.mrse, rtol=1e-12)
+    per_step = run(AnalyticPlant(), _per_step_controller("t1", T1_VECTOR), scenario,
+                   delay_s=0.01, disturbance=Disturbance(4.0))
+    trajectory = result.trajectory(0)
+    assert trajectory.state.shape == per_step.state.shape
+    np.testing.assert_allclose(trajectory.measured, per_step.measured, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(trajectory.voltage, per_step.voltage, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(trajectory.controller_voltage, per_step.controller_voltage,
+                               rtol=0, atol=1e-7)
+    mine, theirs = compute_metrics(trajectory).to_dict(), compute_metrics(per_step).to_dict()
+    for name, value in theirs.items():
+        # Same code on series equal to 1e-9: equal figures to well within 1e-6
+        # (counts and settling times are exactly equal unless a sample sits on a band
+        # edge, which these runs do not). None stands for NaN (never settled).
+        if value is None or isinstance(value, bool):
+            assert mine[name] == value, name
+        elif isinstance(value, list) and None in value:
+            assert [v is None for v in mine[name]] == [v is None for v in value], name
+        else:
+            np.testing.assert_allclose(mine[name], value, rtol=1e-6, atol=1e-9, err_msg=name)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"controllers": "t1"}, "ControllerBatch"),
+    ({"scenario": "setpoint"}, "Scenario"),
+    ({"delay_s": 5.0}, "not shorter than the run"),
+    ({"delay_s": 0.0105}, "whole number"),
+    ({"timestep_s": 3e-4}, "impossible time step"),
+    ({"threads": 0}, "threads"),
+    ({"backend": "gpu"}, "backend"),
+    ({"params": [PAPER_PLANT] * 3}, "one per run"),
+    ({"disturbance": 2.0}, "Disturbance"),
+    ({"divergence_bound": -1.0}, "divergence_bound"),
+])
+def test_bad_arguments_are_refused(kwargs, match):
+    args = {"controllers": ControllerBatch("t1", np.stack([T1_VECTOR] * 2)),
+            "scenario": with_duration(get_scenario("setpoint"), 1.0)}
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=match):
+        simulate_batch(args.pop("controllers"), args.pop("scenario"), **args)
+
+
+@pytest.mark.parametrize("kind, vector, match", [
+    ("t3", T1_VECTOR, "unknown controller kind"),
+    ("t1", IT2_VECTOR, "30 values"),
+    ("t1", np.r_[T1_VECTOR[:-1], 0.0], r"controller 0: joint 2 k0 = 0\.0"),
+    ("t1", np.r_[T1_VECTOR[:-1], np.nan], "must be finite"),
+    ("it2", np.r_[IT2_VECTOR[:1], 0.6, IT2_VECTOR[2:]], "sigma_lower must be <= sigma_upper"),
+    ("it2", np.r_[IT2_VECTOR[:1], -0.1, IT2_VECTOR[2:]], "sigma must be > 0"),
+    ("t1", np.r_[2.0, T1_VECTOR[1:]], "ordered N <= Z <= P"),
+    ("pd", np.array([1.0, -1.0, 1.0, 1.0]), r"joint 1 kd = -1\.0 must be >= 0"),
+])
+def test_bad_controller_vectors_are_refused(kind, vector, match):
+    with pytest.raises(ValueError, match=match):
+        ControllerBatch(kind, vector)
+
+
+def test_bad_batch_settings_are_refused():
+    with pytest.raises(ValueError, match="type_reduction"):
+        ControllerBatch("it2", IT2_VECTOR, type_reduction="centroid")
+    with pytest.raises(ValueError, match="voltage_limit"):
+        ControllerBatch("t1", T1_VECTOR, voltage_limit=0.0)
+    with pytest.raises(ValueError, match="mix the kinds"):
+        ControllerBatch.from_controllers([_per_step_controller("t1", T1_VECTOR),
+                                          _per_step_controller("it2", IT2_VECTOR)])
+    batch = ControllerBatch.from_controllers([_per_step_controller("it2", IT2_VECTOR)] * 2)
+    assert batch.shape == (2,) and np.array_equal(batch.rows()[1], IT2_VECTOR)
+    result = simulate_batch(batch, with_duration(get_scenario("setpoint"), 1.0))
+    with pytest.raises(ValueError, match="record=True"):
+        result.metric_arrays()

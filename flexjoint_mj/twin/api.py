@@ -1,0 +1,281 @@
+"""Public entry of the twin: :func:`simulate_batch` and its :class:`BatchResult`."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+from typing import Any, Iterator, Sequence
+
+import numba
+import numpy as np
+
+from flexjoint_mj.closed_loop import DIVERGENCE_NORM
+from flexjoint_mj.metrics import MetricSettings, metric_arrays
+from flexjoint_mj.params import PlantParams
+from flexjoint_mj.scenarios import Scenario
+from flexjoint_mj.trajectory import Trajectory
+from flexjoint_mj.twin import loop_kernels
+from flexjoint_mj.twin.controllers import ControllerBatch
+from flexjoint_mj.twin.problem import DEFAULT_TIMESTEP_S, Problem, prepare
+from flexjoint_mj.twin.reference import run_reference
+
+__all__ = ["simulate_batch", "BatchResult", "BACKENDS"]
+
+BACKENDS = ("compiled", "numpy")
+_KIND_CODES = {"t1": loop_kernels.KIND_T1, "it2": loop_kernels.KIND_IT2,
+               "pd": loop_kernels.KIND_PD}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Outcome of B closed loops; arrays keep the controllers' leading shape ``S``.
+
+    Attributes
+    ----------
+    mrse : ndarray, shape S
+        Eq. (22) per run, rad; ``+inf`` for a failed run (the PSO cost as it is).
+    failed : ndarray of bool, shape S
+        The run stopped on a non-finite state or one whose norm exceeded the
+        divergence bound.
+    failure_time_s : ndarray, shape S
+        Sample time of the first failed state, s; NaN for runs that did not fail.
+    time_s : ndarray, shape (N + 1,)
+        Sample times, s.
+    q_ref, dq_ref : ndarray, shape (N + 1, 2)
+        Reference, rad and rad/s.
+    state : ndarray, shape S + (N + 1, 10), or None
+        Plant states (``record=True`` only); NaN after a failure.
+    voltage : ndarray, shape S + (N + 1, 2), or None
+        Voltage applied over each period (after disturbance and the plant's
+        clip), V; last row repeated, as in :class:`~flexjoint_mj.trajectory.Trajectory`.
+    controller_voltage : ndarray, shape S + (N + 1, 2), or None
+        The controller's voltage before the disturbance, V.
+    scenario : str
+        Scenario name.
+    meta : dict
+        JSON-ready settings of the batch.
+    """
+
+    mrse: np.ndarray
+    failed: np.ndarray
+    failure_time_s: np.ndarray
+    time_s: np.ndarray
+    q_ref: np.ndarray
+    dq_ref: np.ndarray
+    state: np.ndarray | None
+    voltage: np.ndarray | None
+    controller_voltage: np.ndarray | None
+    scenario: str
+    meta: dict
+
+    def __post_init__(self) -> None:
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    @property
+    def recorded(self) -> bool:
+        """Whether the time series were recorded."""
+        return self.state is not None
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking errors ``q_ref - q``, shape S + (N + 1, 2), rad (needs ``record=True``)."""
+        return self.q_ref - self._series("state")[..., 0:2]
+
+    def metric_arrays(self, settings: MetricSettings | None = None) -> dict[str, np.ndarray]:
+        """Return every metric of :func:`flexjoint_mj.metrics.metric_arrays` per run.
+
+        Parameters
+        ----------
+        settings : MetricSettings, optional
+            Thresholds of the metrics.
+
+        Returns
+        -------
+        dict of str to ndarray
+            Each metric with the leading shape S (per-joint metrics add an axis of 2).
+            Failed runs give NaN, as the per-step path's records do.
+        """
+        state = self._series("state")
+        return metric_arrays(self.time_s, self.q_ref, self.dq_ref, state[..., 0:2],
+                             state[..., 4:6], self._series("voltage"), settings)
+
+    def trajectory(self, index: int | tuple[int, ...]) -> Trajectory:
+        """Return run ``index`` as a :class:`~flexjoint_mj.trajectory.Trajectory`.
+
+        The measured signals are the recorded states delayed by the batch's delay;
+        ``fuzzy_inputs`` is None. Needs ``record=True``.
+        """
+        state = self._series("state")[index]
+        if state.ndim != 2:
+            raise ValueError(
+                f"index {index!r} does not select one run of a batch of shape "
+                f"{self.mrse.shape}"
+            )
+        delay = self.meta["delay_steps"]
+        rows = np.maximum(np.arange(state.shape[0]) - delay, 0)
+        measured = state[rows][:, [0, 1, 4, 5]]
+        failed = bool(self.failed[index])
+        meta = dict(self.meta, run_index=index if isinstance(index, int) else list(index),
+                    stop_time_s=float(self.failure_time_s[index]) if failed else None)
+        return Trajectory(time_s=self.time_s, q_ref=self.q_ref, dq_ref=self.dq_ref,
+                          state=state, measured=measured, voltage=self.voltage[index],
+                          controller_voltage=self.controller_voltage[index],
+                          fuzzy_inputs=None, scenario=self.scenario, meta=meta,
+                          diverged=failed)
+
+    def _series(self, name: str) -> np.ndarray:
+        value = getattr(self, name)
+        if value is None:
+            raise ValueError(f"{name} was not recorded: run simulate_batch(..., record=True)")
+        return value
+
+
+def simulate_batch(controllers: ControllerBatch, scenario: Scenario, *, disturbance=None,
+                   delay_s: float = 0.0,
+                   params: PlantParams | Sequence[PlantParams] | None = None,
+                   record: bool = False, threads: int | None = None,
+                   timestep_s: float = DEFAULT_TIMESTEP_S,
+                   divergence_bound: float = DIVERGENCE_NORM,
+                   backend: str = "compiled") -> BatchResult:
+    """Run B independent closed loops of controller and analytic plant; return their outcome.
+
+    Each run is the closed loop of :func:`flexjoint_mj.closed_loop.run` with an
+    :class:`~flexjoint_mj.plant.AnalyticPlant` (classical RK4 of ``timestep_s``,
+    the voltage held over each control period): same sample times, delay line,
+    disturbance placement and divergence test, so the MRSE agrees with that path
+    to rounding.
+
+    Parameters
+    ----------
+    controllers : ControllerBatch
+        Kind, parameter vectors ``(S..., dims)`` and shared settings.
+    scenario : Scenario
+        Reference, initial angles, duration and control period.
+    disturbance : Disturbance, optional
+        Voltage added to each controller's output (``voltage(t) -> (..., 2)``, V);
+        the plant's limit then applies to the sum.
+    delay_s : float
+        Transport delay of the measurement, s: a whole number of control periods,
+        shorter than the run. Default 0.
+    params : PlantParams or sequence of PlantParams, optional
+        The simulated plant: one for every run, or one per run (B of them, in the
+        order of ``controllers.rows()``). Default the paper's plant.
+    record : bool
+        Keep the state and voltage series (memory: 112 bytes per run and sample).
+    threads : int, optional
+        Worker threads of the compiled back end (1 .. numba's thread count);
+        default all of them.
+    timestep_s : float
+        RK4 step, s; must divide the control period. Default 0.5 ms.
+    divergence_bound : float
+        A state whose Euclidean norm exceeds this has diverged (default that of
+        :mod:`flexjoint_mj.closed_loop`).
+    backend : {"compiled", "numpy"}
+        The numba kernels, or the readable numpy path they are tested against.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    ValueError
+        On any invalid argument.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend = {backend!r}: use one of {', '.join(BACKENDS)}")
+    problem = prepare(controllers, scenario, disturbance=disturbance, delay_s=delay_s,
+                      params=params, timestep_s=timestep_s, divergence_bound=divergence_bound)
+    if backend == "compiled":
+        with _thread_count(threads):
+            records = _run_compiled(problem, bool(record))
+    else:
+        _thread_count_value(threads)
+        records = run_reference(problem)
+    return _result(problem, records, bool(record), backend)
+
+
+def _run_compiled(problem: Problem, record: bool) -> dict[str, np.ndarray]:
+    runs, samples = problem.runs, problem.steps + 1
+    batch = problem.controllers
+    mrse = np.empty(runs)
+    failed_at = np.empty(runs, dtype=np.int64)
+    shape = (runs, samples) if record else (0, 0)
+    state = np.empty(shape + (10,))
+    voltage = np.empty(shape + (2,))
+    control = np.empty(shape + (2,))
+    loop_kernels.simulate_runs(
+        _KIND_CODES[batch.kind], loop_kernels.method_code(batch.type_reduction),
+        batch.rows(), problem.plant_rows, problem.x0, problem.q_ref, problem.dq_ref,
+        problem.disturbance_v, problem.feedforward_v, problem.delay_steps, problem.substeps,
+        problem.timestep_s, batch.voltage_limit, problem.divergence_bound,
+        np.ascontiguousarray(batch.rules.antecedent_array),
+        np.ascontiguousarray(batch.rules.consequent_array),
+        record, mrse, failed_at, state, voltage, control)
+    records = {"mrse": mrse, "failed_at": failed_at}
+    if record:
+        records.update(state=state, voltage=voltage, controller_voltage=control)
+    return records
+
+
+def _result(problem: Problem, records: dict[str, np.ndarray], record: bool,
+            backend: str) -> BatchResult:
+    shape = problem.controllers.shape
+    failed_at = records["failed_at"]
+    failed = failed_at >= 0
+    failure_time = np.where(failed, problem.time_s[np.maximum(failed_at, 0)], np.nan)
+    series = {}
+    for name in ("state", "voltage", "controller_voltage"):
+        array = records.get(name) if record else None
+        series[name] = None if array is None else array.reshape(shape + array.shape[1:])
+    batch = problem.controllers
+    disturbance = problem.disturbance
+    meta = {
+        "backend": backend,
+        "controller": batch.kind,
+        "type_reduction": batch.type_reduction if batch.kind == "it2" else None,
+        "gravity_compensation": batch.gravity_compensation if batch.kind == "pd" else None,
+        "runs": problem.runs,
+        "duration_s": problem.scenario.duration_s,
+        "control_period_s": problem.scenario.control_period_s,
+        "timestep_s": problem.timestep_s,
+        "samples": problem.steps + 1,
+        "delay_s": problem.delay_s,
+        "delay_steps": problem.delay_steps,
+        "disturbance": disturbance.to_dict() if hasattr(disturbance, "to_dict") else None,
+        "divergence_bound": problem.divergence_bound,
+        "plant": "AnalyticPlant (twin)",
+    }
+    return BatchResult(
+        mrse=records["mrse"].reshape(shape), failed=failed.reshape(shape),
+        failure_time_s=failure_time.reshape(shape), time_s=problem.time_s.copy(),
+        q_ref=problem.q_ref.copy(), dq_ref=problem.dq_ref.copy(), scenario=problem.scenario.name,
+        meta=meta, **series)
+
+
+def _thread_count_value(threads: Any) -> int:
+    available = numba.config.NUMBA_NUM_THREADS
+    if threads is None:
+        return available
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) \
+            or not 1 <= threads <= available:
+        raise ValueError(
+            f"threads = {threads!r}: give a whole number from 1 to {available} "
+            "(numba's thread count, NUMBA_NUM_THREADS)"
+        )
+    return int(threads)
+
+
+@contextlib.contextmanager
+def _thread_count(threads: Any) -> Iterator[None]:
+    wanted = _thread_count_value(threads)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(wanted)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(previous)
+

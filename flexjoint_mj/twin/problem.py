@@ -1,0 +1,189 @@
+"""What a batch of closed loops needs, as plain arrays shared by both twin back ends.
+
+:func:`prepare` validates the arguments of :func:`flexjoint_mj.twin.simulate_batch`
+once and evaluates everything that does not depend on the plant state before the
+loop starts (reference, disturbance, PD feed-forward, initial states, plant rows),
+so that the compiled kernel and the numpy reference run the very same inputs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from flexjoint_mj.baselines import gravity_voltage
+from flexjoint_mj.closed_loop import DIVERGENCE_NORM
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.scenarios import Scenario
+from flexjoint_mj.signals import disturbance_samples, whole_periods
+from flexjoint_mj.twin.controllers import ControllerBatch
+from flexjoint_mj.twin.plant_kernels import pack_params
+
+__all__ = ["Problem", "prepare", "DEFAULT_TIMESTEP_S"]
+
+DEFAULT_TIMESTEP_S = 5e-4  # s, RK4 step of AnalyticPlant (api-contract.md, NOTES.md)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Problem:
+    """The validated inputs of B closed loops (see :func:`prepare`).
+
+    Attributes
+    ----------
+    controllers : ControllerBatch
+        The controllers; ``controllers.rows()`` is the ``(B, dims)`` matrix.
+    scenario : Scenario
+        Reference, initial angles, duration and control period.
+    plants : tuple of PlantParams
+        The simulated plant of each run (B entries).
+    plant_rows : ndarray, shape (B, N_PARAMS)
+        The same as kernel rows.
+    x0 : ndarray, shape (B, 10)
+        Initial states (at rest at the scenario's q0, springs relaxed).
+    time_s : ndarray, shape (N + 1,)
+        Sample times, s.
+    q_ref, dq_ref : ndarray, shape (N + 1, 2)
+        Reference at the samples, rad and rad/s.
+    disturbance_v : ndarray, shape (N + 1, 2)
+        Voltage added to the controller's at each sample, V.
+    feedforward_v : ndarray, shape (N + 1, 2)
+        PD gravity compensation at each sample, V (zeros otherwise).
+    disturbance : object or None
+        The disturbance description given (for records).
+    delay_s : float
+        Measurement delay, s.
+    delay_steps : int
+        The same in control periods.
+    timestep_s : float
+        RK4 step, s.
+    substeps : int
+        RK4 steps per control period.
+    divergence_bound : float
+        Euclidean norm of the state beyond which a run has diverged.
+    """
+
+    controllers: ControllerBatch
+    scenario: Scenario
+    plants: tuple[PlantParams, ...]
+    plant_rows: np.ndarray
+    x0: np.ndarray
+    time_s: np.ndarray
+    q_ref: np.ndarray
+    dq_ref: np.ndarray
+    disturbance_v: np.ndarray
+    feedforward_v: np.ndarray
+    disturbance: Any
+    delay_s: float
+    delay_steps: int
+    timestep_s: float
+    substeps: int
+    divergence_bound: float
+
+    @property
+    def runs(self) -> int:
+        """Number of closed loops B."""
+        return self.controllers.size
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods N."""
+        return self.time_s.shape[0] - 1
+
+
+def prepare(controllers: ControllerBatch, scenario: Scenario, *, disturbance=None,
+            delay_s: float = 0.0, params: PlantParams | Sequence[PlantParams] | None = None,
+            timestep_s: float = DEFAULT_TIMESTEP_S,
+            divergence_bound: float = DIVERGENCE_NORM) -> Problem:
+    """Return the validated, pre-evaluated inputs of a batch of closed loops.
+
+    Parameters are those of :func:`flexjoint_mj.twin.simulate_batch`.
+
+    Returns
+    -------
+    Problem
+
+    Raises
+    ------
+    ValueError
+        On any invalid argument; the message names it and says how to fix it.
+    """
+    if not isinstance(controllers, ControllerBatch):
+        raise ValueError(
+            f"controllers is a {type(controllers).__name__}: give a "
+            "flexjoint_mj.twin.ControllerBatch"
+        )
+    if not isinstance(scenario, Scenario):
+        raise ValueError(
+            f"scenario is a {type(scenario).__name__}: give a flexjoint_mj.scenarios.Scenario"
+        )
+    period = scenario.control_period_s
+    timestep_s = float(timestep_s)
+    if not (math.isfinite(timestep_s) and 0.0 < timestep_s <= period):
+        raise ValueError(
+            f"timestep_s = {timestep_s!r}: the RK4 step must be finite, > 0 and at most the "
+            f"control period ({period!r} s)"
+        )
+    try:
+        substeps = whole_periods("control period", period, timestep_s)
+    except ValueError:
+        raise ValueError(
+            f"impossible time step: timestep_s = {timestep_s!r} s does not divide the control "
+            f"period {period!r} s into whole RK4 steps"
+        ) from None
+    steps = scenario.n_steps
+    delay_steps = scenario.delay_steps(delay_s)
+    bound = float(divergence_bound)
+    if not (math.isfinite(bound) and bound > 0.0):
+        raise ValueError(f"divergence_bound = {divergence_bound!r}: must be finite and > 0")
+
+    runs = controllers.size
+    plants = _plants(params, runs)
+    # The same sampling and checks as closed_loop.run.
+    time_s, q_ref, dq_ref = scenario.sampled_reference()
+    disturbance_v = disturbance_samples(disturbance, time_s)
+    if disturbance_v is None:
+        disturbance_v = np.zeros((steps + 1, 2))
+    feedforward_v = np.zeros((steps + 1, 2))
+    if controllers.kind == "pd" and controllers.gravity_compensation:
+        feedforward_v = gravity_voltage(q_ref, controllers.model_params)
+    # A swarm shares one plant object: evaluate each distinct plant once.
+    distinct = {id(p): p for p in plants}
+    initial = {key: scenario.initial_state(p) for key, p in distinct.items()}
+    packed = {key: pack_params(p) for key, p in distinct.items()}
+    x0 = np.stack([initial[id(p)] for p in plants])
+    plant_rows = np.stack([packed[id(p)] for p in plants])
+    arrays = dict(plant_rows=plant_rows, x0=x0, time_s=time_s, q_ref=q_ref, dq_ref=dq_ref,
+                  disturbance_v=disturbance_v, feedforward_v=feedforward_v)
+    for name, array in arrays.items():
+        array = np.ascontiguousarray(array, dtype=np.float64)
+        array.setflags(write=False)
+        arrays[name] = array
+    return Problem(controllers=controllers, scenario=scenario, plants=plants,
+                   disturbance=disturbance, delay_s=float(delay_s), delay_steps=delay_steps,
+                   timestep_s=timestep_s, substeps=substeps, divergence_bound=bound, **arrays)
+
+
+def _plants(params, runs: int) -> tuple[PlantParams, ...]:
+    if params is None:
+        return (PAPER_PLANT,) * runs
+    if isinstance(params, PlantParams):
+        return (params,) * runs
+    try:
+        plants = tuple(params)
+    except TypeError:
+        raise ValueError(
+            f"params is a {type(params).__name__}: give PlantParams or a sequence of them"
+        ) from None
+    if len(plants) != runs:
+        raise ValueError(
+            f"params has {len(plants)} entries for {runs} controllers: give one PlantParams "
+            "for all runs or exactly one per run"
+        )
+    for index, plant in enumerate(plants):
+        if not isinstance(plant, PlantParams):
+            raise ValueError(f"params[{index}] is a {type(plant).__name__}: give PlantParams")
+    return plants
+

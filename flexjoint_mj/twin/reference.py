@@ -1,0 +1,104 @@
+"""The readable numpy path of the twin: all B closed loops advanced together, step by step.
+
+It spells out the closed loop of :func:`flexjoint_mj.closed_loop.run` with the
+package's own numpy pieces (the delay line of :mod:`flexjoint_mj.signals`, the
+batched fuzzy core of :mod:`flexjoint_mj.fuzzy.inference`, RK4 of
+:mod:`flexjoint_mj.dynamics`, the MRSE of :mod:`flexjoint_mj.metrics`), vectorised
+over the runs instead of looping over them. The compiled kernels are tested against
+it; it is about a hundred times slower than they are.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flexjoint_mj.dynamics import rk4_step
+from flexjoint_mj.fuzzy.inference import it2_output, t1_output
+from flexjoint_mj.metrics import mrse as mean_root_squared_error
+from flexjoint_mj.signals import DelayLine
+from flexjoint_mj.twin.problem import Problem
+
+__all__ = ["run_reference"]
+
+_MF_VALUES = {"t1": 12, "it2": 18}
+
+
+def _controller_voltage(problem: Problem, rows: np.ndarray, k: int, seen: np.ndarray
+                        ) -> np.ndarray:
+    """Voltages ``(B, 2)`` of all controllers at step ``k`` from delayed states ``seen``."""
+    batch = problem.controllers
+    z1 = problem.q_ref[k] - seen[:, 0:2]  # eq. (32)
+    z2 = problem.dq_ref[k] - seen[:, 4:6]  # eq. (33)
+    if batch.kind == "pd":
+        u = rows[:, :, 0] * z1 + rows[:, :, 1] * z2 + problem.feedforward_v[k]
+    else:
+        size = _MF_VALUES[batch.kind]
+        mf = rows[:, :, :size]
+        k1, k2, k0 = rows[:, :, size], rows[:, :, size + 1], rows[:, :, size + 2]
+        # eq. (31); the fuzzy core clips the scaled inputs to [-1, 1] itself.
+        if batch.kind == "t1":
+            y = t1_output(mf, k1 * z1, k2 * z2, batch.rules)
+        else:
+            y = it2_output(mf, k1 * z1, k2 * z2, batch.rules, batch.type_reduction)
+        u = k0 * y  # eq. (23)
+    return np.clip(u, -batch.voltage_limit, batch.voltage_limit)
+
+
+def run_reference(problem: Problem) -> dict[str, np.ndarray]:
+    """Run every closed loop of ``problem`` in numpy and return the records.
+
+    Parameters
+    ----------
+    problem : Problem
+        From :func:`flexjoint_mj.twin.problem.prepare`.
+
+    Returns
+    -------
+    dict of str to ndarray
+        ``mrse`` (B,) (+inf for a failed run), ``failed_at`` (B,) (sample index of
+        the first failed state, -1 if none), ``state`` (B, N + 1, 10),
+        ``voltage`` and ``controller_voltage`` (B, N + 1, 2); the rows after a
+        failure are NaN.
+    """
+    runs, steps = problem.runs, problem.steps
+    period = problem.scenario.control_period_s
+    rows = problem.controllers.rows().reshape(runs, 2, -1)
+    plant_limit = np.array([p.voltage_limit for p in problem.plants])[:, None]
+    # Runs that share a plant are integrated together, one rk4_step call per plant.
+    groups: dict[int, list[int]] = {}
+    for index, plant in enumerate(problem.plants):
+        groups.setdefault(id(plant), []).append(index)
+    plant_groups = [(problem.plants[members[0]], np.array(members))
+                    for members in groups.values()]
+
+    state = np.full((runs, steps + 1, 10), np.nan)
+    voltage = np.full((runs, steps + 1, 2), np.nan)
+    control = np.full((runs, steps + 1, 2), np.nan)
+    failed_at = np.full(runs, -1, dtype=np.int64)
+    x = problem.x0.copy()
+    state[:, 0] = x
+    line = DelayLine(problem.delay_s, period, x)
+    limit_sq = problem.divergence_bound ** 2
+    with np.errstate(invalid="ignore", over="ignore"):
+        for k in range(steps):
+            seen = line.push(x)
+            u = _controller_voltage(problem, rows, k, seen)
+            v = np.clip(u + problem.disturbance_v[k], -plant_limit, plant_limit)
+            control[:, k], voltage[:, k] = u, v
+            for _ in range(problem.substeps):
+                for plant, members in plant_groups:
+                    x[members] = rk4_step(x[members], v[members], problem.timestep_s, plant)
+            # NaN fails the comparison too; a failed run stays NaN from here on.
+            newly = (failed_at < 0) & ~(np.sum(x * x, axis=-1) < limit_sq)
+            failed_at[newly] = k + 1
+            x[failed_at >= 0] = np.nan
+            state[:, k + 1] = x
+        control[:, steps], voltage[:, steps] = control[:, steps - 1], voltage[:, steps - 1]
+    for index in np.flatnonzero(failed_at >= 0):
+        control[index, failed_at[index]:] = np.nan
+        voltage[index, failed_at[index]:] = np.nan
+    error = problem.q_ref - state[:, :, 0:2]
+    mrse = mean_root_squared_error(error)
+    mrse[failed_at >= 0] = np.inf
+    return {"mrse": mrse, "failed_at": failed_at, "state": state, "voltage": voltage,
+            "controller_voltage": control}
