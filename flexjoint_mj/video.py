@@ -247,6 +247,8 @@ def write_mp4(frames, path: str | os.PathLike, fps: float, *, crf: float = 28.0)
             for frame in iterator:
                 writer.add_image(frame)
                 count += 1
+        # mkstemp makes the file private (0600); a video is meant to be shared.
+        os.chmod(temp_name, 0o644)
         os.replace(temp_name, path)
     except BaseException:
         pathlib.Path(temp_name).unlink(missing_ok=True)

@@ -1,0 +1,136 @@
+"""What the command-line programs share: one-line errors, the closed-loop flags.
+
+Every command reports bad input as one line on stderr and exits with status 2,
+without a traceback: :class:`OneLineParser` does it for argparse's own errors,
+:func:`run_command` for the ``ValueError`` raised by the package's validation.
+The scenario flags (``--scenario``, ``--disturbance``, ``--delay``, ``--duration``)
+mean the same in ``simulate`` and ``tune``, so they are defined once here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+from typing import Callable
+
+__all__ = [
+    "CommandError",
+    "OneLineParser",
+    "run_command",
+    "fail",
+    "add_loop_arguments",
+    "LoopSettings",
+    "loop_settings",
+]
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class CommandError(ValueError):
+    """Bad command-line input; the message is the whole explanation."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str):  # noqa: D401 - argparse's signature
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def fail(prog: str, message: str, status: int = EXIT_BAD_INPUT) -> int:
+    """Print ``prog: error: message`` as one line on stderr and return ``status``."""
+    one_line = " ".join(str(message).split())
+    print(f"{prog}: error: {one_line}", file=sys.stderr)
+    return status
+
+
+def run_command(body: Callable[[], int], prog: str) -> int:
+    """Run a command's body and turn its failures into exit statuses.
+
+    ``ValueError`` (bad input, including malformed files) gives status 2,
+    ``KeyboardInterrupt`` 130, a missing rendering backend 1; each with one line
+    on stderr and no traceback.
+    """
+    from flexjoint_mj.video import RenderingUnavailable
+
+    try:
+        return body()
+    except ValueError as error:
+        return fail(prog, str(error))
+    except RenderingUnavailable as error:
+        return fail(prog, str(error), EXIT_FAILURE)
+    except KeyboardInterrupt:
+        return fail(prog, "interrupted", EXIT_INTERRUPTED)
+
+
+def add_loop_arguments(parser: argparse.ArgumentParser, *, default_scenario: str | None = None
+                       ) -> None:
+    """Add ``--scenario``, ``--disturbance``, ``--delay`` and ``--duration`` to ``parser``.
+
+    Parameters
+    ----------
+    parser : the command's parser.
+    default_scenario : the scenario when the flag is absent; None makes it required.
+    """
+    from flexjoint_mj.scenarios import scenario_names
+
+    parser.add_argument(
+        "--scenario", choices=scenario_names(), default=default_scenario,
+        required=default_scenario is None,
+        help="scenario to run" + (f" (default {default_scenario})" if default_scenario else ""),
+    )
+    parser.add_argument(
+        "--disturbance", metavar="VOLTS", type=float, default=0.0,
+        help="amplitude of the paper's pulse train added to each motor voltage "
+             "(period 2 s, first pulse at 0.7 s, width 30 %%; Simulation 4); default 0",
+    )
+    parser.add_argument(
+        "--delay", metavar="SECONDS", type=float, default=0.0,
+        help="transport delay of the measured angles and speeds (Simulation 5); default 0",
+    )
+    parser.add_argument(
+        "--duration", metavar="SECONDS", type=float, default=None,
+        help="length of the run (default: the scenario's, 10 s)",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class LoopSettings:
+    """The closed-loop set-up the flags describe.
+
+    Attributes
+    ----------
+    scenario : the scenario, with the duration override applied.
+    disturbance : :class:`flexjoint_mj.signals.Disturbance`, or None for none.
+    delay_s : transport delay of the measurement, s.
+    """
+
+    scenario: object
+    disturbance: object | None
+    delay_s: float
+
+
+def loop_settings(args: argparse.Namespace) -> LoopSettings:
+    """Validate the loop flags and return the settings; ``ValueError`` names the flag."""
+    from flexjoint_mj.scenarios import get_scenario, with_duration
+    from flexjoint_mj.signals import Disturbance
+
+    scenario = get_scenario(args.scenario)
+    if args.duration is not None:
+        try:
+            scenario = with_duration(scenario, args.duration)
+        except ValueError as error:
+            raise CommandError(f"--duration {args.duration}: {error}") from None
+    if not math.isfinite(args.disturbance):
+        raise CommandError(f"--disturbance {args.disturbance}: must be a finite voltage")
+    disturbance = Disturbance(args.disturbance) if args.disturbance != 0.0 else None
+    try:
+        scenario.delay_steps(args.delay)
+    except ValueError as error:
+        raise CommandError(f"--delay {args.delay}: {error}") from None
+    return LoopSettings(scenario=scenario, disturbance=disturbance, delay_s=float(args.delay))
