@@ -1,0 +1,376 @@
+"""``python -m flexjoint_mj.tune``: tune a controller by PSO on the batched twin (Simulation 3).
+
+The command only parses, validates and writes; the work is
+:func:`flexjoint_mj.twin.tuning.tune_controller` (swarm of :mod:`flexjoint_mj.pso`
+over the box of :mod:`flexjoint_mj.search_space`, costs from the compiled twin).
+At the end the best controller runs once more, per step, on
+:class:`~flexjoint_mj.plant.MujocoPlant`, and both MRSEs are printed, so a gap
+between the twin and MuJoCo never goes unnoticed.
+
+Outputs, each written whole or not at all (atomic writes), and only after a run
+that finished: ``--out`` the parameter file (``simulate --params`` loads it),
+``--json`` the results, ``--plot`` the convergence curve (the paper's Fig. 13).
+Bad input gives one line on stderr and exit status 2 before anything is written.
+
+``--checkpoint FILE`` keeps the swarm's state after every iteration (and the tune
+settings beside it, in ``FILE.tune.json``, so that a resume with other settings is
+refused). Ctrl-C lets the iteration in progress finish, keeps the checkpoint, and
+exits with status 130; the same command then resumes where it stopped and ends
+exactly where an uninterrupted run ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import sys
+import time
+from typing import Any, Sequence
+
+from flexjoint_mj import __version__
+from flexjoint_mj.cli import (
+    EXIT_INTERRUPTED,
+    CommandError,
+    OneLineParser,
+    add_loop_arguments,
+    fail,
+    loop_settings,
+    run_command,
+)
+from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
+
+__all__ = ["main", "build_parser", "TuneSettings"]
+
+PROG = "python -m flexjoint_mj.tune"
+CONTROLLER_KINDS = ("t1", "it2", "pd")
+TYPE_REDUCERS = ("km", "ekm", "eiasc", "exact", "nie-tan")  # IT2FLC's (api-contract.md)
+# A twin/MuJoCo MRSE gap above this is reported as a warning (the issue's 1 % bound).
+GAP_WARNING = 0.01
+
+# Settings that must agree between a checkpoint and the command resuming it; the
+# number of iterations may grow and the thread count does not change the result.
+_RESUME_KEYS = ("controller", "scenario", "duration_s", "disturbance_v", "delay_s",
+                "particles", "seed", "c1", "c2", "type_reduction", "gravity_compensation")
+
+
+@dataclasses.dataclass(frozen=True)
+class TuneSettings:
+    """What a tune run was asked to do (recorded in ``--json`` and beside checkpoints).
+
+    Attributes
+    ----------
+    controller : kind, ``"t1"``, ``"it2"`` or ``"pd"``.
+    scenario : scenario name.
+    duration_s : run length, s.
+    disturbance_v : pulse amplitude, V (0: none).
+    delay_s : measurement delay, s.
+    particles, iterations, seed : swarm size, iterations and seed.
+    c1, c2 : PSO acceleration coefficients.
+    type_reduction : IT2 reducer (None for other kinds).
+    gravity_compensation : PD gravity feed-forward (None for other kinds).
+    threads : twin worker threads (None: all).
+    """
+
+    controller: str
+    scenario: str
+    duration_s: float
+    disturbance_v: float
+    delay_s: float
+    particles: int
+    iterations: int
+    seed: int
+    c1: float
+    c2: float
+    type_reduction: str | None
+    gravity_compensation: bool | None
+    threads: int | None
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+
+def build_parser() -> OneLineParser:
+    """Return the argument parser of the ``tune`` command."""
+    parser = OneLineParser(
+        prog=PROG,
+        description=(
+            "Tune a T1, IT2 fuzzy or PD voltage controller of the two-link flexible-joint "
+            "robot by particle swarm optimisation on the batched analytic twin, then "
+            "re-check the best one on the MuJoCo plant."
+        ),
+    )
+    parser.add_argument("--controller", choices=CONTROLLER_KINDS, required=True,
+                        help="controller kind to tune (pd: the linear baseline)")
+    add_loop_arguments(parser, default_scenario="setpoint")
+    parser.add_argument("--particles", metavar="N", type=int, default=PAPER_PARTICLES,
+                        help=f"swarm size (default {PAPER_PARTICLES}, Simulation 3)")
+    parser.add_argument("--iterations", metavar="N", type=int, default=PAPER_ITERATIONS,
+                        help=f"iterations (default {PAPER_ITERATIONS}, Simulation 3)")
+    parser.add_argument("--seed", metavar="N", type=int, default=0,
+                        help="seed of the swarm (default 0); the same seed, the same result")
+    parser.add_argument("--out", metavar="FILE", type=pathlib.Path,
+                        help="write the tuned controller as a parameter file (.json)")
+    parser.add_argument("--checkpoint", metavar="FILE", type=pathlib.Path,
+                        help="keep the swarm's state after every iteration; an existing "
+                             "checkpoint is resumed")
+    parser.add_argument("--json", metavar="FILE", type=pathlib.Path,
+                        help="write the results as JSON")
+    parser.add_argument("--plot", metavar="FILE.png", type=pathlib.Path,
+                        help="write the convergence plot (best MRSE per iteration, Fig. 13)")
+    parser.add_argument("--type-reduction", choices=TYPE_REDUCERS, default=None,
+                        help="IT2 type reducer of the twin (default km; exact gives the "
+                             "same numbers without iterating)")
+    parser.add_argument("--gravity-compensation", action="store_true",
+                        help="pd only: add the static gravity voltage of the reference")
+    parser.add_argument("--threads", metavar="N", type=int, default=None,
+                        help="worker threads of the twin (default: all cores)")
+    parser.add_argument("--version", action="version", version=f"flexjoint_mj {__version__}")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; return the exit status (0 ok, 2 bad input, 130 interrupted)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    return run_command(lambda: _main(args), parser.prog)
+
+
+def _settings(args) -> tuple[TuneSettings, Any]:
+    loop = loop_settings(args)
+    for flag, value, low in (("--particles", args.particles, 1),
+                             ("--iterations", args.iterations, 1), ("--seed", args.seed, 0)):
+        if value < low:
+            raise CommandError(f"{flag} {value}: must be a whole number >= {low}")
+    if args.threads is not None:
+        import numba
+
+        available = numba.config.NUMBA_NUM_THREADS
+        if not 1 <= args.threads <= available:
+            raise CommandError(f"--threads {args.threads}: give 1 to {available}")
+    kind = args.controller
+    if args.type_reduction is not None and kind != "it2":
+        raise CommandError(f"--type-reduction applies to it2 only, not --controller {kind}")
+    if args.gravity_compensation and kind != "pd":
+        raise CommandError(f"--gravity-compensation applies to pd only, not --controller {kind}")
+    settings = TuneSettings(
+        controller=kind, scenario=loop.scenario.name, duration_s=loop.scenario.duration_s,
+        disturbance_v=float(args.disturbance), delay_s=loop.delay_s,
+        particles=args.particles, iterations=args.iterations, seed=args.seed,
+        c1=PAPER_C1, c2=PAPER_C2,
+        type_reduction=(args.type_reduction or "km") if kind == "it2" else None,
+        gravity_compensation=bool(args.gravity_compensation) if kind == "pd" else None,
+        threads=args.threads,
+    )
+    return settings, loop
+
+
+def _check_outputs(args) -> None:
+    suffixes = {"out": ".json", "json": ".json", "plot": ".png"}
+    seen: dict[pathlib.Path, str] = {}
+    for name in ("out", "json", "plot", "checkpoint"):
+        path = getattr(args, name)
+        if path is None:
+            continue
+        if name in suffixes and path.suffix.lower() != suffixes[name]:
+            raise CommandError(f"--{name} {path}: the file name must end in {suffixes[name]}")
+        resolved = path.resolve()
+        if resolved in seen:
+            raise CommandError(f"--{name} and --{seen[resolved]} name the same file {path}")
+        seen[resolved] = name
+        if path.is_dir():
+            raise CommandError(f"--{name} {path}: is a directory; give a file name")
+
+
+def _sidecar(checkpoint: pathlib.Path) -> pathlib.Path:
+    return checkpoint.with_name(checkpoint.name + ".tune.json")
+
+
+def _prepare_checkpoint(checkpoint: pathlib.Path | None, settings: TuneSettings) -> bool:
+    """Check a checkpoint against the settings (or record them); return whether it resumes."""
+    if checkpoint is None:
+        return False
+    sidecar = _sidecar(checkpoint)
+    wanted = {key: settings.to_dict()[key] for key in _RESUME_KEYS}
+    if checkpoint.exists():
+        try:
+            saved = json.loads(sidecar.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            raise CommandError(
+                f"--checkpoint {checkpoint}: its settings file {sidecar} is missing or "
+                "unreadable; remove the checkpoint or choose another path"
+            ) from None
+        differing = [key for key in _RESUME_KEYS if saved.get(key) != wanted[key]]
+        if differing:
+            details = ", ".join(f"{key} {saved.get(key)!r} there, {wanted[key]!r} now"
+                                for key in differing)
+            raise CommandError(
+                f"--checkpoint {checkpoint} was written by another tune run ({details}); "
+                "resume with the same settings or choose another checkpoint path"
+            )
+        return True
+    checkpoint.parent.mkdir(parents=True, exist_ok=True)
+    _write_json(sidecar, wanted)
+    return False
+
+
+def _write_json(path: pathlib.Path, payload: dict) -> None:
+    from flexjoint_mj.trajectory import atomic_write
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path, "w") as handle:
+        json.dump(payload, handle, indent=2, allow_nan=False)
+        handle.write("\n")
+
+
+def _progress(settings: TuneSettings):
+    """A callback drawing a tqdm bar on a terminal (and nothing otherwise), and its closer."""
+    if not sys.stderr.isatty():
+        return (lambda record: None), (lambda: None)
+    from tqdm import tqdm
+
+    bar = tqdm(total=settings.iterations, desc=f"tune {settings.controller}", unit="it",
+               file=sys.stderr, leave=False)
+
+    def update(record) -> None:
+        bar.n = record.iteration
+        bar.set_postfix_str(f"best MRSE {record.best_cost:.6g}", refresh=False)
+        bar.refresh()
+
+    return update, bar.close
+
+
+def _json_number(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def _plot_convergence(path: pathlib.Path, history, settings: TuneSettings) -> None:
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    from flexjoint_mj.plots import save_figure
+
+    figure = Figure(figsize=(6.4, 4.0), layout="constrained")
+    axes = figure.add_subplot()
+    iterations = range(1, len(history) + 1)
+    finite = [value if math.isfinite(value) else math.nan for value in history]
+    axes.plot(iterations, finite, marker=".", color="tab:blue")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes.set_xlabel("iteration")
+    axes.set_ylabel("best MRSE (rad)")
+    if all(v > 0 for v in finite if math.isfinite(v)):
+        axes.set_yscale("log")
+    axes.set_title(f"PSO on the twin: {settings.controller}, {settings.scenario}, "
+                   f"{settings.particles} particles, seed {settings.seed}")
+    axes.grid(True, which="both", alpha=0.3)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    save_figure(figure, path)
+
+
+def _interrupted(settings: TuneSettings, checkpoint: pathlib.Path | None,
+                 iteration: int | None) -> int:
+    done = f"after iteration {iteration} of {settings.iterations}" if iteration else "early"
+    if checkpoint is None:
+        return fail(PROG, f"interrupted {done}; nothing was kept (give --checkpoint FILE "
+                          "to make a run resumable)", EXIT_INTERRUPTED)
+    return fail(PROG, f"interrupted {done}; {checkpoint} holds the last finished iteration: "
+                      "run the same command again to resume", EXIT_INTERRUPTED)
+
+
+def _main(args) -> int:
+    settings, loop = _settings(args)
+    _check_outputs(args)
+    resumed = _prepare_checkpoint(args.checkpoint, settings)
+
+    from flexjoint_mj.fuzzy.files import save_controller
+    from flexjoint_mj.pso import StopRequest
+    from flexjoint_mj.twin.tuning import mujoco_mrse, tune_controller
+
+    draw, close = _progress(settings)
+    stop = StopRequest()
+    last = {"iteration": None}
+
+    def callback(record) -> bool:
+        last["iteration"] = record.iteration
+        draw(record)
+        return stop(record)
+
+    start = time.perf_counter()
+    try:
+        with stop.on_interrupt():
+            outcome = tune_controller(
+                settings.controller, loop.scenario, particles=settings.particles,
+                iterations=settings.iterations, seed=settings.seed,
+                disturbance=loop.disturbance, delay_s=loop.delay_s,
+                type_reduction=settings.type_reduction or "km",
+                gravity_compensation=bool(settings.gravity_compensation),
+                threads=settings.threads, checkpoint=args.checkpoint, callback=callback)
+    except KeyboardInterrupt:
+        close()
+        return _interrupted(settings, args.checkpoint, last["iteration"])
+    close()
+    wall_seconds = time.perf_counter() - start
+    if outcome.pso.stopped_early:
+        return _interrupted(settings, args.checkpoint, outcome.pso.iterations)
+
+    check_start = time.perf_counter()
+    twin_mrse = float(outcome.pso.fun)
+    mujoco = mujoco_mrse(outcome.controller, loop.scenario, disturbance=loop.disturbance,
+                         delay_s=loop.delay_s)
+    check_seconds = time.perf_counter() - check_start
+    gap = mujoco / twin_mrse - 1.0 if math.isfinite(twin_mrse) and twin_mrse > 0 else math.nan
+
+    print(f"tune {settings.controller} on {settings.scenario} "
+          f"({settings.duration_s:g} s"
+          + (f", disturbance {settings.disturbance_v:g} V" if settings.disturbance_v else "")
+          + (f", delay {settings.delay_s:g} s" if settings.delay_s else "")
+          + f"): {settings.particles} particles x {settings.iterations} iterations, "
+          f"seed {settings.seed}" + (" (resumed)" if resumed else ""))
+    print(f"best MRSE on the twin (analytic plant): {twin_mrse:.6g} rad after "
+          f"{outcome.pso.evaluations} evaluations in {wall_seconds:.1f} s")
+    print(f"re-check on MujocoPlant: MRSE {mujoco:.6g} rad, {100.0 * gap:+.3g} % from the twin")
+    if not abs(gap) <= GAP_WARNING:
+        print(f"warning: the twin and MuJoCo disagree by more than {100 * GAP_WARNING:g} % "
+              "on this controller", file=sys.stderr)
+
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        save_controller(outcome.controller, args.out)
+        print(f"wrote {args.out}")
+    if args.json is not None:
+        payload = {
+            "controller": settings.controller,
+            "scenario": settings.scenario,
+            "best_cost": _json_number(twin_mrse),
+            "evaluations": outcome.pso.evaluations,
+            "iterations": outcome.pso.iterations,
+            "history": [_json_number(v) for v in outcome.pso.history],
+            "wall_seconds": wall_seconds,
+            "seed": settings.seed,
+            "resumed": resumed,
+            "settings": settings.to_dict(),
+            "search_space": dataclasses.asdict(outcome.space),
+            "best_point": outcome.point.tolist(),
+            "best_vector": outcome.vector.tolist(),
+            "parameters": outcome.controller.to_dict(),
+            "mujoco_check": {
+                "plant": "MujocoPlant",
+                "mrse_twin": _json_number(twin_mrse),
+                "mrse_mujoco": _json_number(mujoco),
+                "relative_gap": _json_number(gap),
+                "seconds": check_seconds,
+            },
+            "version": __version__,
+        }
+        _write_json(args.json, payload)
+        print(f"wrote {args.json}")
+    if args.plot is not None:
+        _plot_convergence(args.plot, outcome.pso.history, settings)
+        print(f"wrote {args.plot}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover - exercised through subprocess tests
+    sys.exit(main())

@@ -1,0 +1,189 @@
+"""Tuning a controller with the swarm on the twin (the paper's Simulation 3).
+
+:func:`tune_controller` is the computation behind ``python -m flexjoint_mj.tune``:
+the swarm of :func:`flexjoint_mj.pso.minimize` moves in the unit box of
+:mod:`flexjoint_mj.search_space`, each particle is decoded into a controller, the
+whole swarm runs as one batch of closed loops on the twin, and a particle's cost is
+its MRSE (eq. 22; +inf for a run that diverged). No printing here: progress goes
+through the ``callback`` of :func:`flexjoint_mj.pso.minimize`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from typing import Any, Callable
+
+import numpy as np
+
+from flexjoint_mj.baselines import PDController
+from flexjoint_mj.closed_loop import run
+from flexjoint_mj.fuzzy.controller import FuzzyController
+from flexjoint_mj.metrics import compute_metrics
+from flexjoint_mj.params import PlantParams
+from flexjoint_mj.pso import (
+    PAPER_C1,
+    PAPER_C2,
+    PAPER_ITERATIONS,
+    PAPER_PARTICLES,
+    PSOResult,
+    minimize,
+)
+from flexjoint_mj.scenarios import Scenario
+from flexjoint_mj.search_space import SearchSpace, search_space
+from flexjoint_mj.twin.api import simulate_batch
+from flexjoint_mj.twin.controllers import ControllerBatch
+
+__all__ = ["TuneResult", "tune_controller", "make_objective", "build_controller",
+           "mujoco_mrse"]
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class TuneResult:
+    """The outcome of :func:`tune_controller`.
+
+    Attributes
+    ----------
+    kind : str
+        Controller kind.
+    point : ndarray, shape (dims,)
+        Best point of the unit box.
+    vector : ndarray, shape (dims,)
+        The same as a contract vector.
+    controller : FuzzyController or PDController
+        The same as a per-step controller (what ``--out`` writes).
+    pso : PSOResult
+        The swarm's result: best cost (the twin's MRSE, rad), history, evaluations.
+    space : SearchSpace
+        The box that was searched.
+    """
+
+    kind: str
+    point: np.ndarray
+    vector: np.ndarray
+    controller: Any
+    pso: PSOResult
+    space: SearchSpace
+
+
+def build_controller(kind: str, vector, *, type_reduction: str = "km",
+                     gravity_compensation: bool = False) -> Any:
+    """Return the per-step controller of a contract vector.
+
+    Parameters
+    ----------
+    kind : {"t1", "it2", "pd"}
+        Controller kind.
+    vector : array_like, shape (dims,)
+        Contract vector (30 T1, 42 IT2, ``[kp1, kd1, kp2, kd2]`` PD).
+    type_reduction : str
+        IT2 reducer.
+    gravity_compensation : bool
+        PD gravity feed-forward.
+
+    Returns
+    -------
+    FuzzyController or PDController
+    """
+    if kind == "pd":
+        return PDController.from_vector(vector, gravity_compensation=gravity_compensation)
+    if kind == "it2":
+        return FuzzyController.from_vector(kind, vector, type_reduction=type_reduction)
+    return FuzzyController.from_vector(kind, vector)
+
+
+def make_objective(space: SearchSpace, scenario: Scenario, *, disturbance=None,
+                   delay_s: float = 0.0, type_reduction: str = "km",
+                   gravity_compensation: bool = False,
+                   params: PlantParams | None = None,
+                   threads: int | None = None) -> Callable[[np.ndarray], np.ndarray]:
+    """Return the swarm's cost: unit-box points ``(P, dims)`` to twin MRSEs ``(P,)``, rad.
+
+    Parameters are those of :func:`tune_controller`.
+    """
+    def objective(points: np.ndarray) -> np.ndarray:
+        batch = ControllerBatch(space.kind, space.decode(points), type_reduction=type_reduction,
+                                gravity_compensation=gravity_compensation)
+        result = simulate_batch(batch, scenario, disturbance=disturbance, delay_s=delay_s,
+                                params=params, threads=threads)
+        return result.mrse
+
+    return objective
+
+
+def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PARTICLES,
+                    iterations: int = PAPER_ITERATIONS, seed: int = 0,
+                    c1: float = PAPER_C1, c2: float = PAPER_C2, disturbance=None,
+                    delay_s: float = 0.0, type_reduction: str = "km",
+                    gravity_compensation: bool = False, params: PlantParams | None = None,
+                    space: SearchSpace | None = None, threads: int | None = None,
+                    checkpoint: str | os.PathLike | None = None,
+                    callback: Callable | None = None) -> TuneResult:
+    """Tune a controller's whole vector by PSO on the twin; return the best one.
+
+    Parameters
+    ----------
+    kind : {"t1", "it2", "pd"}
+        Controller kind (30, 42 or 4 tuned values; the rules stay fixed).
+    scenario : Scenario
+        The closed loop whose MRSE is minimised.
+    particles, iterations : int
+        Swarm size and iterations (the paper's 150 and 100, Simulation 3).
+    seed : int
+        Seed of the swarm's generator; the same seed gives the same result.
+    c1, c2 : float
+        Acceleration coefficients (the paper's 2.05 each).
+    disturbance : Disturbance, optional
+        Pulse disturbance added to the voltages (Simulation 4).
+    delay_s : float
+        Measurement delay, s (Simulation 5).
+    type_reduction : str
+        IT2 reducer of the twin (default ``"km"``; ``"exact"`` gives the same costs).
+    gravity_compensation : bool
+        PD only: tune the PD with gravity feed-forward.
+    params : PlantParams, optional
+        The simulated plant; default the paper's.
+    space : SearchSpace, optional
+        The box; default :func:`flexjoint_mj.search_space.search_space` of ``kind``.
+    threads : int, optional
+        Twin worker threads (default all).
+    checkpoint : path, optional
+        PSO checkpoint, resumed when it exists (:func:`flexjoint_mj.pso.minimize`).
+    callback : callable, optional
+        Per-iteration callback of :func:`flexjoint_mj.pso.minimize`.
+
+    Returns
+    -------
+    TuneResult
+    """
+    space = search_space(kind) if space is None else space
+    if space.kind != kind:
+        raise ValueError(f"space is a {space.kind!r} search space, the controller is {kind!r}")
+    objective = make_objective(space, scenario, disturbance=disturbance, delay_s=delay_s,
+                               type_reduction=type_reduction,
+                               gravity_compensation=gravity_compensation, params=params,
+                               threads=threads)
+    result = minimize(objective, space.lower, space.upper, particles=particles,
+                      iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
+                      checkpoint=checkpoint)
+    point = np.array(result.x)
+    vector = space.decode(point)
+    controller = build_controller(kind, vector, type_reduction=type_reduction,
+                                  gravity_compensation=gravity_compensation)
+    for array in (point, vector):
+        array.setflags(write=False)
+    return TuneResult(kind=kind, point=point, vector=vector, controller=controller,
+                      pso=result, space=space)
+
+
+def mujoco_mrse(controller: Any, scenario: Scenario, *, disturbance=None,
+                delay_s: float = 0.0, params: PlantParams | None = None) -> float:
+    """Return the MRSE of ``controller`` on :class:`~flexjoint_mj.plant.MujocoPlant`, rad.
+
+    The per-step loop of :func:`flexjoint_mj.closed_loop.run`; NaN if it diverged.
+    """
+    from flexjoint_mj.plant import MujocoPlant
+
+    plant = MujocoPlant() if params is None else MujocoPlant(params)
+    trajectory = run(plant, controller, scenario, disturbance=disturbance, delay_s=delay_s)
+    return float(compute_metrics(trajectory).mrse)
