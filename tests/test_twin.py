@@ -416,3 +416,24 @@ def test_bad_batch_settings_are_refused():
     result = simulate_batch(batch, with_duration(get_scenario("setpoint"), 1.0))
     with pytest.raises(ValueError, match="record=True"):
         result.metric_arrays()
+
+
+def test_loop_kernel_cache_follows_the_sources_it_compiles_in(monkeypatch):
+    """A changed dependency digest flushes the loop kernels' numba cache index."""
+    import pathlib
+
+    from flexjoint_mj.twin import loop_kernels
+
+    flushed = []
+    for dispatcher in loop_kernels._CACHED_WITH_DEPENDENCIES:
+        monkeypatch.setattr(dispatcher._cache, "flush",
+                            lambda name=dispatcher.__name__: flushed.append(name))
+    stamp = pathlib.Path(loop_kernels.simulate_runs._cache.cache_path) / \
+        "loop_kernels.dependencies.sha256"
+    current = stamp.read_text(encoding="ascii")
+    loop_kernels._drop_stale_cache()
+    assert flushed == [], "an unchanged digest keeps the cache"
+    stamp.write_text("0" * 64, encoding="ascii")
+    loop_kernels._drop_stale_cache()
+    assert sorted(flushed) == ["_run_one", "simulate_runs"]
+    assert stamp.read_text(encoding="ascii") == current

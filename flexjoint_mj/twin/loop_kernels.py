@@ -24,13 +24,16 @@ per-sample feed-forward voltage (gravity compensation, computed before the loop)
 
 from __future__ import annotations
 
+import hashlib
 import math
+import pathlib
+import sys
 
 import numpy as np
 from numba import njit, prange
 
-from flexjoint_mj.twin.plant_kernels import N_STATE, _VLIM, as_tuple, rk4_step
 from flexjoint_mj.fuzzy.compiled import joint_voltage, method_code
+from flexjoint_mj.twin.plant_kernels import N_STATE, _VLIM, as_tuple, rk4_step
 
 __all__ = ["KIND_T1", "KIND_IT2", "KIND_PD", "simulate_runs", "method_code"]
 
@@ -175,3 +178,39 @@ def simulate_runs(kind, method, controllers, plant, x0, q_ref, dq_ref, disturban
         _run_one(b, kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance, u_ff,
                  delay_steps, substeps, dt, control_limit, bound, antecedents, consequents,
                  record, mrse, failed_at, rec_state, rec_voltage, rec_control)
+
+
+# numba keys a cached kernel on its own source file only: a change in a module whose
+# functions it compiled in (the fuzzy kernels, the plant kernels) does not invalidate it
+# (numba documentation, "Cache invalidation"; numba issue #1833), and the stale kernel
+# would keep running the old code. The loop kernels' cache is therefore dropped whenever
+# the sources they depend on change, recorded as a digest beside numba's cache files.
+_DEPENDENCIES = ("flexjoint_mj.fuzzy.compiled", "flexjoint_mj.fuzzy.inference",
+                 "flexjoint_mj.twin.plant_kernels")
+_CACHED_WITH_DEPENDENCIES = (simulate_runs, _run_one)
+
+
+def _drop_stale_cache() -> None:
+    digest = hashlib.sha256()
+    for name in _DEPENDENCIES:
+        digest.update(pathlib.Path(sys.modules[name].__file__).read_bytes())
+    wanted = digest.hexdigest()
+    cache_path = getattr(getattr(simulate_runs, "_cache", None), "cache_path", None)
+    if cache_path is None:
+        return
+    stamp = pathlib.Path(cache_path) / "loop_kernels.dependencies.sha256"
+    try:
+        if stamp.read_text(encoding="ascii") == wanted:
+            return
+    except OSError:
+        pass
+    for dispatcher in _CACHED_WITH_DEPENDENCIES:
+        dispatcher._cache.flush()
+    try:
+        stamp.parent.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(wanted, encoding="ascii")
+    except OSError:
+        pass  # a read-only cache directory: numba does not cache there either
+
+
+_drop_stale_cache()
