@@ -42,6 +42,9 @@ def test_it2_kernels_equal_numpy(method):
     # Same operations in a different summation order: rounding of terms <= 160.
     np.testing.assert_allclose(out, it2_output(vectors, x1, x2, type_reduction=method),
                                rtol=0, atol=1e-12)
+    parallel = np.empty(len(x1))
+    compiled.it2_eval_many_parallel(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, code, parallel)
+    assert parallel.tolist() == out.tolist()  # the same kernel on other threads: exact
     if method != "nie-tan":
         left, right = np.empty(len(x1)), np.empty(len(x1))
         compiled.it2_interval_eval_many(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, code,
@@ -59,6 +62,9 @@ def test_t1_kernel_equals_numpy():
     compiled.t1_eval_many(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, out)
     # Rounding of nine weighted terms of size <= 160 in another order.
     np.testing.assert_allclose(out, t1_output(vectors, x1, x2), rtol=0, atol=1e-12)
+    parallel = np.empty(400)
+    compiled.t1_eval_many_parallel(vectors, x1, x2, ANTECEDENTS, CONSEQUENTS, parallel)
+    assert parallel.tolist() == out.tolist()  # the same kernel on other threads: exact
 
 
 def test_other_rule_base_in_the_kernels():

@@ -42,14 +42,20 @@ Kernels:
   writes ``out`` ``(2,)`` in volts.
 - ``t1_eval_many`` / ``it2_interval_eval_many`` / ``it2_eval_many``: the same over
   rows ``mf (n, size)``, ``x1, x2 (n,)``, writing ``out`` arrays ``(n,)``.
+- ``t1_eval_many_parallel(mf, x1, x2, antecedents, consequents, out)`` and
+  ``it2_eval_many_parallel(mf, x1, x2, antecedents, consequents, method, out)``:
+  the rows split over numba's threads (``numba.set_num_threads``), one scratch
+  buffer per thread allocated on entry (the type-2 one is a Python function
+  around a compiled loop).
 """
 
 from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from flexjoint_mj.fuzzy.inference import FIRING_TINY
 
@@ -66,6 +72,8 @@ __all__ = [
     "t1_eval_many",
     "it2_interval_eval_many",
     "it2_eval_many",
+    "t1_eval_many_parallel",
+    "it2_eval_many_parallel",
 ]
 
 METHOD_CODES = {"km": 0, "ekm": 1, "eiasc": 2, "exact": 3, "nie-tan": 4}
@@ -92,7 +100,7 @@ def work_buffer(rules: int) -> np.ndarray:
     return np.empty((3, rules))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _clip(value, limit):
     if value > limit:
         return limit
@@ -101,20 +109,20 @@ def _clip(value, limit):
     return value
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _relative(log):
     """Firing relative to the strongest rule; subnormal values count as zero."""
     firing = math.exp(log)
     return firing if firing >= _TINY else 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _square(distance, sigma):
     scaled = distance / sigma
     return scaled * scaled
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _grades(mf, x1, x2, stride, width):
     """The six squared standardised distances ((x - m) / sigma)**2, x1's N Z P then x2's.
 
@@ -155,7 +163,7 @@ def t1_eval(mf, x1, x2, antecedents, consequents):
     return num / den
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _it2_table(mf, x1, x2, antecedents, consequents, work):
     """Fill work with consequents and relative firing intervals, in rule order."""
     lower = _grades(mf, x1, x2, 3, 1)
@@ -174,7 +182,7 @@ def _it2_table(mf, x1, x2, antecedents, consequents, work):
         work[2, r] = _relative(work[2, r] - strongest)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sort_table(work, rules):
     """Stable insertion sort of the table's columns by consequent (rules <= a dozen)."""
     for i in range(1, rules):
@@ -192,7 +200,7 @@ def _sort_table(work, rules):
         work[2, j + 1] = upper
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _base(work, rules):
     num = 0.0
     den = 0.0
@@ -202,7 +210,7 @@ def _base(work, rules):
     return num, den
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _exact(work, rules):
     """Every switch point of the sorted table; min for yl, max for yr."""
     base_num, base_den = _base(work, rules)
@@ -227,7 +235,7 @@ def _exact(work, rules):
     return left, right
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _eiasc(work, rules):
     """Wu and Nie's EIASC on the sorted table, with its early stop."""
     base_num, base_den = _base(work, rules)
@@ -322,7 +330,7 @@ def _karnik_mendel(work, rules, sign, mode, split):
     return sign * (reference + offset)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _nie_tan(work, rules):
     num = 0.0
     den = 0.0
@@ -343,7 +351,7 @@ def it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work):
     return left, right
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _interval(mf, x1, x2, antecedents, consequents, method, work):
     if x1 != x1 or x2 != x2:
         return math.nan, math.nan
@@ -420,3 +428,30 @@ def it2_eval_many(mf, x1, x2, antecedents, consequents, method, work, out):
     """:func:`it2_eval` over rows: ``mf (n, 18)``, ``x1, x2, out (n,)``."""
     for i in range(mf.shape[0]):
         out[i] = it2_eval(mf[i], x1[i], x2[i], antecedents, consequents, method, work)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def t1_eval_many_parallel(mf, x1, x2, antecedents, consequents, out):
+    """:func:`t1_eval` over rows, split over numba's threads."""
+    for i in prange(mf.shape[0]):
+        out[i] = t1_eval(mf[i], x1[i], x2[i], antecedents, consequents)
+
+
+def it2_eval_many_parallel(mf, x1, x2, antecedents, consequents, method, out):
+    """:func:`it2_eval` over rows, split over numba's threads (a scratch buffer each).
+
+    A Python function (it reads the thread count) around a compiled loop; from
+    compiled code, loop over :func:`it2_eval` yourself.
+    """
+    _it2_eval_chunks(mf, x1, x2, antecedents, consequents, method, numba.get_num_threads(),
+                     out)
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _it2_eval_chunks(mf, x1, x2, antecedents, consequents, method, chunks, out):
+    rows = mf.shape[0]
+    size = (rows + chunks - 1) // chunks
+    for chunk in prange(chunks):
+        work = np.empty((3, antecedents.shape[0]))
+        for i in range(chunk * size, min(rows, (chunk + 1) * size)):
+            out[i] = it2_eval(mf[i], x1[i], x2[i], antecedents, consequents, method, work)

@@ -176,9 +176,17 @@ def interval_rules_first(table: np.ndarray, method: str) -> tuple[np.ndarray, np
     """
     if method == "km":
         left, right = _km(table[0], table[1], table[2])
+    elif method == "ekm":
+        left, right = _ekm(*_sort_with_order(table)[0])
     else:
-        ys, fl, fu = _sort(table)
-        left, right = _SORTED_REDUCERS[method](ys, fl, fu)
+        ys, spread = _sorted_spread(table)
+        left, right = _switch_averages(ys, spread, *_base(table))
+        if method == "exact":
+            # fmin/fmax skip the NaN of an all-zero weighting; with a NaN input every
+            # candidate is NaN and so is the result.
+            left, right = np.fmin.reduce(left, axis=0), np.fmax.reduce(right, axis=0)
+        else:
+            left, right = _eiasc_stop(ys, left, right)
     # yl <= yr always holds in exact arithmetic; where the interval is (nearly) a
     # point, the two ends are sums in different orders and may cross by an ulp.
     return np.minimum(left, right), np.maximum(left, right)
@@ -190,14 +198,30 @@ def nie_tan_rules_first(table: np.ndarray) -> np.ndarray:
     return np.sum(weight * table[0], axis=0) / np.sum(weight, axis=0)
 
 
-def _sort(table: np.ndarray) -> np.ndarray:
-    """The table with each evaluation's consequents ascending (rules permuted alike)."""
-    return _sort_with_order(table)[0]
-
-
 def _sort_with_order(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The table with each evaluation's consequents ascending, and the permutation."""
     order = np.argsort(table[0], axis=0, kind="stable")
     return table[:, order, np.arange(table.shape[2])], order
+
+
+def _sorted_spread(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Consequents ascending with their firing spreads ``fu - fl`` in the same order.
+
+    One sort of complex numbers ``y + 1j*spread`` (ordered by the real part first)
+    carries the spreads along, which is several times cheaper than an argsort and
+    a gather; rules with equal consequents may come in any order, which no switch
+    point average depends on at its extreme.
+    """
+    packed = np.empty(table.shape[1:], dtype=complex)
+    packed.real = table[0]
+    packed.imag = table[2] - table[1]
+    packed.sort(axis=0)
+    return packed.real, packed.imag
+
+
+def _base(table: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator of the all-lower average (the order does not matter)."""
+    return np.sum(table[1] * table[0], axis=0), np.sum(table[1], axis=0)
 
 
 def exact_switch_points(table: np.ndarray
@@ -220,7 +244,8 @@ def exact_switch_points(table: np.ndarray
         ``"exact"`` values, so a decomposition built on them reproduces them.
     """
     sorted_table, order = _sort_with_order(table)
-    left, right = _switch_averages(*sorted_table)
+    ys, fl, fu = sorted_table
+    left, right = _switch_averages(ys, fu - fl, *_base(table))
     left = np.where(np.isnan(left), np.inf, left)
     right = np.where(np.isnan(right), -np.inf, right)
     return sorted_table, order, np.argmin(left, axis=0), np.argmax(right, axis=0)
@@ -235,41 +260,34 @@ def _prefix_matrix(rules: int) -> np.ndarray:
     return matrix
 
 
-def _switch_averages(ys: np.ndarray, fl: np.ndarray, fu: np.ndarray
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def _switch_averages(ys: np.ndarray, spread: np.ndarray, base_num: np.ndarray,
+                     base_den: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The average at every switch point of sorted consequents, ``(rules, batch)`` twice.
 
-    ``left[k]`` weights sorted rules ``0..k`` by the upper firing and the others by
-    the lower; ``right[k]`` weights rules ``k..`` by the upper and the others by the
-    lower. The all-lower weighting is never extreme (moving weight onto the
-    smallest consequent cannot raise the average, nor onto the largest lower it)
-    and is left out.
+    ``ys`` ascending with ``spread = fu - fl`` in the same order; ``base_num``,
+    ``base_den`` the all-lower sums. ``left[k]`` weights sorted rules ``0..k`` by
+    the upper firing and the others by the lower; ``right[k]`` weights rules
+    ``k..`` by the upper and the others by the lower. The all-lower weighting is
+    never extreme (moving weight onto the smallest consequent cannot raise the
+    average, nor onto the largest lower it) and is left out.
     """
     rules, batch = ys.shape
-    spread = fu - fl
     # Start from all-lower and add the spread of the rules moved to their upper
     # firing: every term is included by a 0/1 product, so nothing is subtracted.
-    stacked = np.stack((spread * ys, spread), axis=1).reshape(rules, 2 * batch)
-    sums = (_prefix_matrix(rules) @ stacked).reshape(2, rules, 2, batch)
-    base_num = np.sum(fl * ys, axis=0)
-    base_den = np.sum(fl, axis=0)
+    stacked = np.empty((rules, 2, batch))
+    np.multiply(spread, ys, out=stacked[:, 0])
+    stacked[:, 1] = spread
+    sums = (_prefix_matrix(rules) @ stacked.reshape(rules, 2 * batch)).reshape(
+        2, rules, 2, batch)
     with np.errstate(invalid="ignore", divide="ignore"):
         averages = (base_num + sums[:, :, 0]) / (base_den + sums[:, :, 1])
     return averages[0], averages[1]
 
 
-def _exact(ys: np.ndarray, fl: np.ndarray, fu: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray]:
-    left, right = _switch_averages(ys, fl, fu)
-    # fmin/fmax skip the NaN of an all-zero weighting; with a NaN input every
-    # candidate is NaN and so is the result.
-    return np.fmin.reduce(left, axis=0), np.fmax.reduce(right, axis=0)
-
-
-def _eiasc(ys: np.ndarray, fl: np.ndarray, fu: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray]:
+def _eiasc_stop(ys: np.ndarray, left: np.ndarray, right: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """EIASC's stop rule applied to the sequence of its averages."""
     rules = ys.shape[0]
-    left, right = _switch_averages(ys, fl, fu)
     # yl: after moving the c smallest consequents up (left[c - 1]) stop once the
     # average is at or below the next consequent ys[c]; yr: after moving the c
     # largest up (right[rules - c]) stop once it is at or above ys[rules - c - 1].
@@ -337,5 +355,3 @@ def _ekm(ys: np.ndarray, fl: np.ndarray, fu: np.ndarray
     ends = _karnik_mendel(np.stack((ys, -ys)), fl, fu, np.stack((left, right)))
     return ends[0], -ends[1]
 
-
-_SORTED_REDUCERS = {"ekm": _ekm, "eiasc": _eiasc, "exact": _exact}
