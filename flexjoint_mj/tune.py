@@ -121,8 +121,9 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--plot", metavar="FILE.png", type=pathlib.Path,
                         help="write the convergence plot (best MRSE per iteration, Fig. 13)")
     parser.add_argument("--type-reduction", choices=TYPE_REDUCERS, default=None,
-                        help="IT2 type reducer of the twin (default km; exact gives the "
-                             "same numbers without iterating)")
+                        help="IT2 type reducer of the tuned controller (default km); the "
+                             "swarm evaluates km, ekm and eiasc as exact, the same numbers "
+                             "without iterating")
     parser.add_argument("--gravity-compensation", action="store_true",
                         help="pd only: add the static gravity voltage of the reference")
     parser.add_argument("--threads", metavar="N", type=int, default=None,

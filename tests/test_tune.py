@@ -18,7 +18,12 @@ from flexjoint_mj.scenarios import get_scenario, with_duration
 from flexjoint_mj.search_space import search_space
 from flexjoint_mj.tune import main
 from flexjoint_mj.twin import ControllerBatch, simulate_batch
-from flexjoint_mj.twin.tuning import build_controller, make_objective, tune_controller
+from flexjoint_mj.twin.tuning import (
+    build_controller,
+    make_objective,
+    swarm_reducer,
+    tune_controller,
+)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SHORT = ["--duration", "1", "--particles", "6", "--iterations", "4"]
@@ -37,7 +42,7 @@ def test_a_small_swarm_lowers_the_cost(kind):
     # The best point decodes to the returned controller, whose twin MRSE is the cost.
     assert np.array_equal(outcome.vector, outcome.space.decode(outcome.point))
     assert np.array_equal(outcome.controller.to_vector(), outcome.vector)
-    again = simulate_batch(ControllerBatch(kind, outcome.vector,
+    again = simulate_batch(ControllerBatch(kind, outcome.vector, type_reduction="exact",
                                            gravity_compensation=(kind == "pd")), scenario)
     assert float(again.mrse) == outcome.pso.fun
     assert [r.iteration for r in records] == list(range(1, 7))
@@ -60,6 +65,12 @@ def test_objective_is_the_twin_mrse_of_the_decoded_points():
     costs = make_objective(space, scenario)(points)
     direct = simulate_batch(ControllerBatch("t1", space.decode(points)), scenario).mrse
     assert np.array_equal(costs, direct)
+
+
+@pytest.mark.parametrize("asked, used", [("km", "exact"), ("ekm", "exact"), ("eiasc", "exact"),
+                                         ("exact", "exact"), ("nie-tan", "nie-tan")])
+def test_the_swarm_evaluates_interval_reducers_exactly(asked, used):
+    assert swarm_reducer(asked) == used
 
 
 def test_build_controller_kinds():

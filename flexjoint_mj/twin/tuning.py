@@ -19,6 +19,7 @@ import numpy as np
 from flexjoint_mj.baselines import PDController
 from flexjoint_mj.closed_loop import run
 from flexjoint_mj.fuzzy.controller import FuzzyController
+from flexjoint_mj.fuzzy.type_reduction import INTERVAL_REDUCERS, check_type_reduction
 from flexjoint_mj.metrics import compute_metrics
 from flexjoint_mj.params import PlantParams
 from flexjoint_mj.pso import (
@@ -34,8 +35,8 @@ from flexjoint_mj.search_space import SearchSpace, search_space
 from flexjoint_mj.twin.api import simulate_batch
 from flexjoint_mj.twin.controllers import ControllerBatch
 
-__all__ = ["TuneResult", "tune_controller", "make_objective", "build_controller",
-           "mujoco_mrse"]
+__all__ = ["TuneResult", "tune_controller", "make_objective", "swarm_reducer",
+           "build_controller", "mujoco_mrse"]
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -92,6 +93,20 @@ def build_controller(kind: str, vector, *, type_reduction: str = "km",
     return FuzzyController.from_vector(kind, vector)
 
 
+def swarm_reducer(type_reduction: str) -> str:
+    """Return the IT2 reducer the swarm's twin uses for a controller tuned with ``type_reduction``.
+
+    KM, EKM, EIASC and the exact enumeration give the same interval (they stop on
+    the same switch point, :mod:`flexjoint_mj.fuzzy.type_reduction`), and the exact
+    one needs no iteration: measured on the twin, a stable IT2 loop costs about a
+    third less with it than with KM. So the swarm evaluates every interval reducer as
+    ``"exact"``; the tuned controller keeps the reducer asked for, and the MuJoCo
+    re-check of ``tune`` runs it with that reducer. Nie-Tan is not an interval
+    reducer and is used as it is.
+    """
+    return "exact" if type_reduction in INTERVAL_REDUCERS else type_reduction
+
+
 def make_objective(space: SearchSpace, scenario: Scenario, *, disturbance=None,
                    delay_s: float = 0.0, type_reduction: str = "km",
                    gravity_compensation: bool = False,
@@ -138,7 +153,8 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
     delay_s : float
         Measurement delay, s (Simulation 5).
     type_reduction : str
-        IT2 reducer of the twin (default ``"km"``; ``"exact"`` gives the same costs).
+        IT2 reducer of the tuned controller (default ``"km"``); the swarm's twin
+        evaluates it as :func:`swarm_reducer` says.
     gravity_compensation : bool
         PD only: tune the PD with gravity feed-forward.
     params : PlantParams, optional
@@ -159,8 +175,9 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
     space = search_space(kind) if space is None else space
     if space.kind != kind:
         raise ValueError(f"space is a {space.kind!r} search space, the controller is {kind!r}")
+    check_type_reduction(type_reduction)
     objective = make_objective(space, scenario, disturbance=disturbance, delay_s=delay_s,
-                               type_reduction=type_reduction,
+                               type_reduction=swarm_reducer(type_reduction),
                                gravity_compensation=gravity_compensation, params=params,
                                threads=threads)
     result = minimize(objective, space.lower, space.upper, particles=particles,
