@@ -24,6 +24,7 @@ from flexjoint_mj.fuzzy import (
     t1_output,
 )
 from flexjoint_mj.fuzzy import compiled
+from flexjoint_mj.fuzzy.pyit2fls_bridge import pyit2fls_system
 
 BATCH = 300  # 150 particles x 2 joints
 
@@ -51,30 +52,11 @@ def random_parameters(rng: np.random.Generator, n: int, values_per_set: int) -> 
 
 def pyit2fls_seconds(mf: np.ndarray, x1: np.ndarray, x2: np.ndarray, algorithm: str,
                      count: int, repeat: int) -> tuple[float, np.ndarray]:
-    """Seconds per ``IT2TSK.evaluate`` over ``count`` systems (best round), and the outputs."""
-    from pyit2fls import (IT2FS, IT2TSK, EIASC_algorithm, KM_algorithm,
-                          gauss_uncert_std_lmf, gauss_uncert_std_umf, max_s_norm,
-                          product_t_norm)
+    """Seconds per ``IT2TSK.evaluate`` over ``count`` systems (best round), and the outputs.
 
-    domain = np.linspace(-1.0, 1.0, 5)
-    systems = []
-    for row in mf[:count]:
-        sets = row.reshape(2, 3, 3)
-        fuzzy = [[IT2FS(domain, gauss_uncert_std_umf, [m, lo, up, 1.0],
-                        gauss_uncert_std_lmf, [m, lo, up, 1.0]) for m, lo, up in sets[i]]
-                 for i in range(2)]
-        system = IT2TSK(product_t_norm, max_s_norm)
-        system.add_input_variable("x1")
-        system.add_input_variable("x2")
-        system.add_output_variable("y")
-        for (a, b), (a1, a2, a0) in zip(PAPER_RULES.antecedents, PAPER_RULES.consequents):
-            system.add_rule([("x1", fuzzy[0][a]), ("x2", fuzzy[1][b])],
-                            [("y", {"const": a0, "x1": a1, "x2": a2})])
-        if algorithm == "km":
-            system.algorithm = KM_algorithm
-        elif algorithm != "default":
-            system.algorithm = EIASC_algorithm
-        systems.append(system)
+    ``algorithm`` is ``"km"`` or ``"default"`` (IT2TSK's own choice, EIASC).
+    """
+    systems = [pyit2fls_system(row, algorithm=algorithm) for row in mf[:count]]
     outputs = np.empty(count)
 
     def evaluate_all() -> None:

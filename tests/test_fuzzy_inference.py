@@ -21,12 +21,12 @@ from flexjoint_mj.fuzzy import (
     t1_firing,
     t1_output,
 )
+from flexjoint_mj.fuzzy.pyit2fls_bridge import pyit2fls_system
 from test_fuzzy_reference import (
     PAPER_TABLE,
     brute_force_interval,
     direct_t1,
     it2_rule_table,
-    pyit2fls_system,
     random_it2_vectors,
     random_t1_vectors,
 )
@@ -48,7 +48,7 @@ def test_agrees_with_pyit2fls(algorithm):
     x1, x2 = _inputs(rng, 60, reach=1.0)
     ours = {m: it2_output(vectors, x1, x2, type_reduction=m) for m in INTERVAL_REDUCERS}
     for i, mf in enumerate(vectors):
-        system = pyit2fls_system(mf, algorithm)
+        system = pyit2fls_system(mf, algorithm=algorithm)
         theirs = system.evaluate({"x1": x1[i], "x2": x2[i]})["y"]
         for method, values in ours.items():
             # pyit2fls stops its iterations at abs_tol 1e-6 (math.isclose).
@@ -256,6 +256,16 @@ def test_nie_tan_is_its_closed_form_and_lies_in_the_interval():
         assert y[i] == pytest.approx(float(nie_tan(*table)), abs=1e-12)  # rounding
     # It is not the centre-of-sets output: the two differ clearly somewhere.
     assert np.max(np.abs(y - 0.5 * (yl + yr))) > 1e-3
+
+
+def test_pyit2fls_bridge_builds_the_same_sets():
+    mf = random_it2_vectors(np.random.default_rng(16), 1)[0]
+    system = pyit2fls_system(mf, algorithm="default")
+    assert len(system.rules) == 9
+    (_, first), (_, second) = system.rules[4][0]  # rule 5: (Z, Z)
+    assert first.umf_params[:3] == list(mf[3:6]) and second.lmf_params[:3] == list(mf[12:15])
+    with pytest.raises(ValueError, match="algorithm = 'wm'"):
+        pyit2fls_system(mf, algorithm="wm")
 
 
 def test_bad_reducer_names_refused():

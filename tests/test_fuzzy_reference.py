@@ -3,7 +3,9 @@
 Nothing here imports flexjoint_mj's inference: memberships, firing strengths and
 type reduction are written again from the formulas (eq. 12-17) in the plainest
 form, so the package is compared against something it does not share code with.
-Other test modules import these helpers.
+(pyit2fls, the other reference, is built by flexjoint_mj.fuzzy.pyit2fls_bridge,
+which only translates parameters; the inference is pyit2fls' own.) Other test
+modules import these helpers.
 """
 
 import itertools
@@ -11,16 +13,6 @@ import itertools
 import numpy as np
 import pytest
 
-from pyit2fls import (
-    IT2FS,
-    IT2TSK,
-    EIASC_algorithm,
-    KM_algorithm,
-    gauss_uncert_std_lmf,
-    gauss_uncert_std_umf,
-    max_s_norm,
-    product_t_norm,
-)
 
 # The paper's nine rules, typed in again from section 6: (x1 set, x2 set, a1, a2, a0),
 # sets 0 = N, 1 = Z, 2 = P.
@@ -100,24 +92,6 @@ def direct_t1(mf, x1, x2, table=PAPER_TABLE):
         y.append(a1 * x1 + a2 * x2 + a0)
     firing = _relative(logs, max(logs))
     return float(np.dot(firing, y) / firing.sum())
-
-
-def pyit2fls_system(mf, algorithm, table=PAPER_TABLE):
-    """The same IT2 TSK system built in pyit2fls with the given type-reduction algorithm."""
-    sets = np.asarray(mf, dtype=float).reshape(2, 3, 3)
-    domain = np.linspace(-1.0, 1.0, 5)  # IT2TSK evaluates the MFs at the inputs only
-    fuzzy_sets = [[IT2FS(domain, gauss_uncert_std_umf, [m, lo, up, 1.0],
-                         gauss_uncert_std_lmf, [m, lo, up, 1.0]) for m, lo, up in sets[i]]
-                  for i in range(2)]
-    system = IT2TSK(product_t_norm, max_s_norm)
-    system.add_input_variable("x1")
-    system.add_input_variable("x2")
-    system.add_output_variable("y")
-    for a, b, a1, a2, a0 in table:
-        system.add_rule([("x1", fuzzy_sets[0][a]), ("x2", fuzzy_sets[1][b])],
-                        [("y", {"const": a0, "x1": a1, "x2": a2})])
-    system.algorithm = {"km": KM_algorithm, "eiasc": EIASC_algorithm}[algorithm]
-    return system
 
 
 # -- the references checked against closed forms ------------------------------------
