@@ -149,7 +149,7 @@ class PDController:
             raise ValueError("a PD parameter file must hold a JSON object")
         if data.get("controller") != "pd":
             raise ValueError(f"controller = {data.get('controller')!r}: expected 'pd'")
-        unknown = sorted(set(data) - {"controller", "gravity_compensation", "joints", "meta"})
+        unknown = sorted(set(data) - {"controller", "gravity_compensation", "joints"})
         if unknown:
             raise ValueError(f"unknown key(s) in a PD parameter file: {', '.join(unknown)}")
         compensation = data.get("gravity_compensation", False)

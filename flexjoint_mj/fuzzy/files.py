@@ -79,6 +79,14 @@ def controller_from_dict(data: Any) -> Any:
             f"missing key 'controller' (one of {', '.join(map(repr, controller_kinds()))})"
         )
     kind = data["controller"]
+    meta = data.get("meta", {})
+    if not isinstance(meta, Mapping):
+        raise ParameterFileError(
+            f"meta = {meta!r}: must be a JSON object (provenance notes), or absent"
+        )
+    # Provenance (command, seed, version) is the file's, not the controller's: every
+    # kind's parser sees the file without it.
+    data = {key: value for key, value in data.items() if key != "meta"}
     if not isinstance(kind, str) or kind not in _PARSERS:
         raise ParameterFileError(
             f"controller = {kind!r}: unknown kind; known: "
@@ -118,8 +126,9 @@ def load_controller(path: str | os.PathLike[str]) -> Any:
         raise ParameterFileError(f"{path}: {error}") from None
 
 
-def save_controller(controller: Any, path: str | os.PathLike[str]) -> None:
-    """Write ``controller.to_dict()`` to ``path`` as JSON, atomically.
+def save_controller(controller: Any, path: str | os.PathLike[str], *,
+                    meta: Mapping[str, Any] | None = None) -> None:
+    """Write ``controller.to_dict()`` (and ``meta``) to ``path`` as JSON, atomically.
 
     Parameters
     ----------
@@ -128,6 +137,9 @@ def save_controller(controller: Any, path: str | os.PathLike[str]) -> None:
         :class:`FuzzyController`, or another registered kind).
     path : path-like
         Target file; its directory must exist.
+    meta : mapping, optional
+        Provenance written under the top-level key ``"meta"`` (the command, seed and
+        version that produced the controller); loading ignores it.
 
     Raises
     ------
@@ -141,7 +153,10 @@ def save_controller(controller: Any, path: str | os.PathLike[str]) -> None:
         raise ValueError(
             f"controller {controller!r} has no to_dict(): cannot write it as a parameter file"
         )
-    text = json.dumps(to_dict(), indent=2, allow_nan=False) + "\n"
+    data = dict(to_dict())
+    if meta is not None:
+        data["meta"] = dict(meta)
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
