@@ -25,9 +25,11 @@ per vector entry, which :meth:`SearchSpace.decode` maps onto valid vectors only:
 
 Stability conditions of section 6 are *not* imposed on the box. They are
 sufficient, not necessary, and the paper's own fixed rule base cannot meet
-``x1·C0(x) > 0`` anywhere near ``x1 = 0``: there the (Z, P) and (Z, N) rules fire
-with the constant consequents +0.5 and -0.5 whatever the sign of x1, so C0 takes the
-sign of x2, not of x1, for every choice of membership functions. Equation (48)
+``x1·C0(x) > 0`` on both sides of ``x1 = 0``: C0 is continuous in x1, and at
+``x1 = 0`` the rules (Z, P) and (Z, N) fire with the constant consequents +0.5 and
+-0.5, so ``C0(0, x2)`` is nonzero for some x2 and ``x1·C0`` takes both signs as x1
+crosses zero. A test finds it so for every one of hundreds of random membership
+functions of this box; a constraint would leave the box empty. Equation (48)
 (``k0 = u_max / c0,max``) would pin k0 to a function of the MFs, yet Table 4's tuned
 k0 values differ between joints and controllers, so the paper did not impose it
 either. Instead every candidate is simulated, an unstable one simply costs more

@@ -168,3 +168,21 @@ def test_encode_refuses_invalid_vectors():
 def test_bad_settings_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SearchSpace(**kwargs)
+
+
+@pytest.mark.parametrize("kind, size", [("t1", 12), ("it2", 18)])
+def test_section_6_condition_x1_c0_fails_beside_x1_zero_everywhere_in_the_box(kind, size):
+    """Why the box imposes no stability constraint (module docstring): x1·C0 > 0
+    fails just beside x1 = 0 for every sampled set of membership functions."""
+    from flexjoint_mj.fuzzy.stability import it2_decomposition, t1_decomposition
+
+    decompose = t1_decomposition if kind == "t1" else it2_decomposition
+    space = search_space(kind)
+    vectors = space.decode(np.random.default_rng(9).uniform(size=(60, space.dims)))
+    x2 = np.linspace(-1.0, 1.0, 21)
+    tiny = 1e-9  # well inside the Z set of any width in the box
+    for mf in np.concatenate([vectors[:, :size], vectors[:, size + 3:2 * size + 3]]):
+        c0_right = decompose(mf, tiny, x2)[2]
+        c0_left = decompose(mf, -tiny, x2)[2]
+        holds = np.all(tiny * c0_right > 0.0) and np.all(-tiny * c0_left > 0.0)
+        assert not holds
