@@ -6,9 +6,12 @@ kernels evaluate one system from its parameter row in well under a microsecond.
 They compute the same numbers as the numpy path (same clipping, same log-form
 firing relative to the strongest rule, same reducers), equal to it within 1e-12.
 
-All are plain ``@njit(cache=True, error_model="numpy")`` functions without heap allocation, so other
-compiled code (the batched closed-loop twin) can call them in its inner loop.
-Arguments, in order:
+All are plain ``@njit(cache=True, error_model="numpy")`` functions without heap
+allocation, so other compiled code (the batched closed-loop twin) can call them
+in its inner loop. The numpy error model drops Python's zero-division checks: the
+parameters are validated where they are built, and the kernels guard their own
+denominators. Small private helpers are inlined into them (``inline="always"``);
+call overhead was a third of an evaluation. Arguments, in order:
 
 ``mf``
     float64 ``(12,)`` (type 1) or ``(18,)`` (type 2): one row in the contract's

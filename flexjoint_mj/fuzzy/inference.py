@@ -36,6 +36,8 @@ from flexjoint_mj.fuzzy.type_reduction import (
 
 __all__ = [
     "FIRING_TINY",
+    "t1_weights",
+    "it2_weights",
     "rule_consequents",
     "t1_firing",
     "it2_firing",
@@ -65,7 +67,13 @@ def _prepare(mf: Any, x1: Any, x2: Any, size: int
             f"mf has shape {mf.shape}: the last axis must hold the {size} membership "
             "parameters of one system"
         )
-    shape = np.broadcast_shapes(mf.shape[:-1], x1.shape, x2.shape)
+    try:
+        shape = np.broadcast_shapes(mf.shape[:-1], x1.shape, x2.shape)
+    except ValueError:
+        raise ValueError(
+            f"mf has leading shape {mf.shape[:-1]}, x1 {x1.shape} and x2 {x2.shape}, "
+            "which do not broadcast"
+        ) from None
     if mf.shape[:-1] != shape:
         mf = np.broadcast_to(mf, shape + (size,))
     params = mf.reshape(-1, size).T

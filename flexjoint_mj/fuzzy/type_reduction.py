@@ -43,10 +43,11 @@ weighting and agree to rounding. That includes extreme firing patterns (very
 narrow lower sets far from the input) where every lower firing vanishes and the
 ends are set by rules whose upper firing is itself below 1e-16 of the strongest:
 the KM estimates are kept relative to the dominant rule's consequent, so that
-rule is never absorbed into an average that rounds onto its own consequent. Sums only ever add the terms they include
-(prefix sums are products with 0/1 triangular matrices, never a total minus a
-part), so no cancellation enters. A candidate weighting that is all zero is
-skipped; a NaN anywhere in an evaluation gives NaN.
+rule is never absorbed into an average that rounds onto its own consequent.
+Sums only ever add the terms they include (prefix sums are products with 0/1
+triangular matrices, never a total minus a part), so no cancellation enters. A
+candidate weighting that is all zero is skipped; a NaN anywhere in an evaluation
+gives NaN.
 
 Arrays here put the rules on the *first* axis (``(rules, batch)``, "rules
 first"): a sum over rules is then a sum of contiguous rows, which is what keeps
