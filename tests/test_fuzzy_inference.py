@@ -41,11 +41,23 @@ def _inputs(rng, n, reach=1.3):
 
 # -- against pyit2fls ---------------------------------------------------------------
 
+def _moderate_it2_vectors(rng, n):
+    means = np.sort(rng.uniform(-1.0, 1.0, size=(n, 2, 3)), axis=-1)
+    upper = rng.uniform(0.3, 1.5, size=(n, 2, 3))
+    lower = upper * rng.uniform(0.6, 1.0, size=(n, 2, 3))
+    return np.stack((means, lower, upper), axis=-1).reshape(n, 18)
+
+
 @pytest.mark.parametrize("algorithm", ["km", "eiasc"])
 def test_agrees_with_pyit2fls(algorithm):
+    # Sets of moderate width and footprint. With very narrow lower sets the lower
+    # firing of every rule can vanish below 1e-16 of the dominant upper firing;
+    # pyit2fls' KM then compares an estimate that rounds onto the dominant rule's
+    # consequent and can stop at the wrong switch point (seen: off by up to 0.74,
+    # where ours equals the brute force, which the tests below check on such sets).
     rng = np.random.default_rng(3)
-    vectors = random_it2_vectors(rng, 60)
-    x1, x2 = _inputs(rng, 60, reach=1.0)
+    vectors = _moderate_it2_vectors(rng, 100)
+    x1, x2 = _inputs(rng, 100, reach=1.0)
     ours = {m: it2_output(vectors, x1, x2, type_reduction=m) for m in INTERVAL_REDUCERS}
     for i, mf in enumerate(vectors):
         system = pyit2fls_system(mf, algorithm=algorithm)
