@@ -469,9 +469,11 @@ def test_link_mount_refuses_a_link_too_light_for_its_rotor():
 @pytest.mark.filterwarnings("ignore:overflow:RuntimeWarning", "ignore:invalid:RuntimeWarning")
 @pytest.mark.parametrize("make", [plant.AnalyticPlant, plant.MujocoPlant],
                          ids=["analytic", "mujoco"])
-def test_divergence_raises(make):
+def test_divergence_raises(make, tmp_path, monkeypatch):
     # A 4 ms step puts the current's pole -R/L = -1600/s outside RK4's stability region
     # (the held scheme integrates the current exactly and does not diverge here).
+    # MuJoCo logs its instability warning to MUJOCO_LOG.TXT in the working directory.
+    monkeypatch.chdir(tmp_path)
     p = make(control_period=4e-3, timestep=4e-3)
     with pytest.raises(FloatingPointError, match="diverged"):
         for _ in range(2000):
