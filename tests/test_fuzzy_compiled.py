@@ -138,8 +138,9 @@ def test_controller_kernel_equals_the_batched_controller():
             states = rng.uniform(-0.5, 0.5, (4, 30, 2))
             batched = controller(*states)
             single = np.array([controller(*(s[i] for s in states)) for i in range(30)])
-            # One compiled kernel against the numpy path: rounding of k0*y, k0 <= 100.
-            np.testing.assert_allclose(single, batched, rtol=0, atol=1e-10)
+            # One compiled kernel against the numpy path: y to 1e-12 (rounding of terms
+            # <= 160 summed in other orders), so u = k0*y to 1e-12 * k0 per joint.
+            assert np.all(np.abs(single - batched) <= 1e-12 * gains[:, 2])
             assert np.abs(batched).max() <= 40.0
 
 
