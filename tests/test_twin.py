@@ -289,6 +289,20 @@ def test_compiled_equals_numpy_reference_with_per_run_plants(kind):
     assert abs(float(alone.mrse[0]) / compiled.mrse[0] - 1.0) > 1e-6
 
 
+@pytest.mark.parametrize("type_reduction", ["km", "ekm", "eiasc", "exact", "nie-tan"])
+def test_every_reducer_compiled_equals_numpy(type_reduction):
+    scenario = with_duration(get_scenario("sine"), 1.0)
+    batch = ControllerBatch("it2", _sane_batch("it2", 3, seed=8), type_reduction=type_reduction)
+    compiled = simulate_batch(batch, scenario)
+    reference = simulate_batch(batch, scenario, backend="numpy")
+    np.testing.assert_allclose(compiled.mrse, reference.mrse, rtol=SAME_LOOP_RTOL)
+    if type_reduction != "nie-tan":
+        # The interval reducers land on the same switch points: the same loop.
+        exact = simulate_batch(ControllerBatch("it2", batch.vectors, type_reduction="exact"),
+                               scenario)
+        np.testing.assert_allclose(compiled.mrse, exact.mrse, rtol=SAME_LOOP_RTOL)
+
+
 @pytest.mark.parametrize("kind", ["t1", "it2"])
 def test_twin_agrees_with_mujoco_within_one_percent(kind):
     scenario = get_scenario("setpoint")

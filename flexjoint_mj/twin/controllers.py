@@ -30,10 +30,10 @@ from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.search_space import PER_JOINT_DIMS
 
-__all__ = ["ControllerBatch", "CONTROLLER_KINDS"]
+__all__ = ["ControllerBatch", "CONTROLLER_KINDS", "MF_VALUES"]
 
 CONTROLLER_KINDS = ("t1", "it2", "pd")
-_MF_VALUES = {"t1": 12, "it2": 18}
+MF_VALUES = {"t1": 12, "it2": 18}  # membership values per joint (contract)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -175,7 +175,7 @@ class ControllerBatch:
                 )
             return
         per_joint = PER_JOINT_DIMS[self.kind]
-        mf_size = _MF_VALUES[self.kind]
+        mf_size = MF_VALUES[self.kind]
         blocks = rows.reshape(-1, 2, per_joint)
         gains = blocks[:, :, mf_size:]
         if np.any(gains <= 0.0):

@@ -16,11 +16,10 @@ from flexjoint_mj.dynamics import rk4_step
 from flexjoint_mj.fuzzy.inference import it2_output, t1_output
 from flexjoint_mj.metrics import mrse as mean_root_squared_error
 from flexjoint_mj.signals import DelayLine
+from flexjoint_mj.twin.controllers import MF_VALUES
 from flexjoint_mj.twin.problem import Problem
 
 __all__ = ["run_reference"]
-
-_MF_VALUES = {"t1": 12, "it2": 18}
 
 
 def _controller_voltage(problem: Problem, rows: np.ndarray, k: int, seen: np.ndarray
@@ -32,7 +31,7 @@ def _controller_voltage(problem: Problem, rows: np.ndarray, k: int, seen: np.nda
     if batch.kind == "pd":
         u = rows[:, :, 0] * z1 + rows[:, :, 1] * z2 + problem.feedforward_v[k]
     else:
-        size = _MF_VALUES[batch.kind]
+        size = MF_VALUES[batch.kind]
         mf = rows[:, :, :size]
         k1, k2, k0 = rows[:, :, size], rows[:, :, size + 1], rows[:, :, size + 2]
         # eq. (31); the fuzzy core clips the scaled inputs to [-1, 1] itself.
