@@ -10,7 +10,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from flexjoint_mj.fuzzy import (
-    PAPER_RULES,
     TYPE_REDUCERS,
     RuleBase,
     it2_firing,

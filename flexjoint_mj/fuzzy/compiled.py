@@ -61,6 +61,7 @@ import numpy as np
 from numba import njit, prange
 
 from flexjoint_mj.fuzzy.inference import FIRING_TINY
+from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
 
 
 __all__ = [
@@ -79,8 +80,12 @@ __all__ = [
     "it2_eval_many_parallel",
 ]
 
-METHOD_CODES = {"km": 0, "ekm": 1, "eiasc": 2, "exact": 3, "nie-tan": 4}
-_KM, _EKM, _EIASC, _EXACT, _NIE_TAN = 0, 1, 2, 3, 4
+METHOD_CODES = {name: code for code, name in enumerate(TYPE_REDUCERS)}
+_KM = METHOD_CODES["km"]
+_EKM = METHOD_CODES["ekm"]
+_EIASC = METHOD_CODES["eiasc"]
+_EXACT = METHOD_CODES["exact"]
+_NIE_TAN = METHOD_CODES["nie-tan"]
 _TINY = FIRING_TINY
 # Wu and Mendel (2009), EKM: first switch points at round(M/2.4) and round(M/1.7).
 _EKM_LEFT = 2.4

@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import re
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -24,6 +25,7 @@ from flexjoint_mj.fuzzy.inference import it2_output, t1_output
 from flexjoint_mj.fuzzy.membership import check_vector, show, vector_size
 from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.systems import IT2FLC, T1FLC
+from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS, check_type_reduction
 from flexjoint_mj.params import PAPER_PLANT
 
 __all__ = ["JointController", "FuzzyController", "SCALING_NAMES", "FLC_CLASSES"]
@@ -420,7 +422,6 @@ class FuzzyController:
         type_reduction = data.get("type_reduction", "km")
         if kind == "t1" and "type_reduction" in data:
             raise ValueError("type_reduction is given for a t1 controller: only it2 has one")
-        from flexjoint_mj.fuzzy.type_reduction import check_type_reduction
         check_type_reduction(type_reduction)
         voltage_limit = _voltage_limit(data.get("voltage_limit", PAPER_PLANT.voltage_limit),
                                        "voltage_limit")
@@ -456,14 +457,13 @@ class FuzzyController:
 
 
 def _method_code(type_reduction: str) -> int:
-    # The kernel codes, without importing numba before a single step needs it.
-    return ("km", "ekm", "eiasc", "exact", "nie-tan").index(type_reduction)
+    # The kernels number the reducers in TYPE_REDUCERS order (compiled.METHOD_CODES);
+    # looked up here so that numba is imported only when a single step needs it.
+    return TYPE_REDUCERS.index(type_reduction)
 
 
 def _shift_index(message: str, offset: int) -> str:
     """Renumber ``v[i]`` in a per-joint message as the whole vector's ``v[i + offset]``."""
-    import re
-
     return re.sub(r"\bv\[(\d+)\]", lambda m: f"v[{int(m.group(1)) + offset}]", message)
 
 
