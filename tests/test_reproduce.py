@@ -1,0 +1,251 @@
+"""The reproduction study: seed statistics, verdict rules, the report's re-derivable numbers,
+the ``--quick`` command end to end, and one-line refusals of bad arguments."""
+
+import json
+import math
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from flexjoint_mj.reproduce import claims
+from flexjoint_mj.reproduce.claims import NOT_REPRODUCED, PARTLY, REPRODUCED
+from flexjoint_mj.reproduce.statistics import compare, summarise
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+# -- statistics --------------------------------------------------------------------------
+
+
+def test_summary_matches_numpy():
+    values = [0.21, 0.19, 0.2, 0.23, 0.18]
+    summary = summarise(values)
+    assert summary.n == 5 and summary.failed == 0
+    # Same arithmetic as numpy's on five numbers: agreement to a few ulps.
+    assert summary.mean == pytest.approx(np.mean(values), rel=1e-15)
+    assert summary.std == pytest.approx(np.std(values, ddof=1), rel=1e-15)
+    assert summary.se == pytest.approx(np.std(values, ddof=1) / math.sqrt(5), rel=1e-15)
+    assert (summary.minimum, summary.median, summary.maximum) == (0.18, 0.2, 0.23)
+
+
+def test_failed_values_count_as_worst():
+    summary = summarise([0.2, math.nan, math.inf, 0.1])
+    assert summary.failed == 2 and summary.mean == math.inf and math.isnan(summary.std)
+    assert summary.centre == summary.median == math.inf  # two of four failed: median inf
+
+
+def test_welch_p_value_against_the_textbook_formula():
+    lower = np.array([0.180, 0.184, 0.179, 0.186, 0.181])
+    higher = np.array([0.190, 0.201, 0.188, 0.195, 0.199, 0.192])
+    result = compare(lower, higher)
+    va, vb = lower.var(ddof=1) / lower.size, higher.var(ddof=1) / higher.size
+    t = (higher.mean() - lower.mean()) / math.sqrt(va + vb)
+    df = (va + vb) ** 2 / (va**2 / (lower.size - 1) + vb**2 / (higher.size - 1))
+    expected = 2.0 * stats.t.sf(abs(t), df)
+    assert result.test == "welch"
+    # Welch-Satterthwaite by hand against scipy's implementation: both are a handful of
+    # floating-point operations and the t distribution's survival function, so 1e-10.
+    assert result.p_value == pytest.approx(expected, rel=1e-10)
+    assert result.sign_right and result.significant
+    assert result.difference == pytest.approx(higher.mean() - lower.mean(), rel=1e-14)
+
+
+@pytest.mark.parametrize("lower, higher, sign_right, significant, test", [
+    ([1.0, 1.0, 1.0], [2.0, 2.0, 2.0], True, True, "exact"),
+    ([2.0, 2.0], [2.0, 2.0], False, False, "exact"),
+    ([1.0, 1.2, 0.9], [1.05, 1.3, 0.95], True, False, "welch"),
+    ([1.0, 1.1, 1.2], [0.5, 0.6, 0.55], False, False, "welch"),
+    ([0.1, 0.2, 0.15, 0.12, 0.11], [math.inf] * 5, True, True, "mann-whitney"),
+    ([math.nan] * 3, [0.1, 0.2, 0.3], False, False, "mann-whitney"),
+    ([0.1], [0.2], True, False, "none"),
+    ([0.3], [0.2, 0.25], False, False, "none"),
+])
+def test_compare_outcomes(lower, higher, sign_right, significant, test):
+    result = compare(lower, higher)
+    assert (result.sign_right, result.significant, result.test) == (
+        sign_right, significant, test)
+
+
+def test_compare_refuses_empty_groups_and_bad_alpha():
+    with pytest.raises(ValueError, match="empty"):
+        compare([], [1.0])
+    with pytest.raises(ValueError, match="significance level"):
+        compare([1.0], [2.0], alpha=1.5)
+
+
+# -- verdict rules on synthetic numbers ------------------------------------------------
+
+AMPS = (0.0, 1.0, 2.0, 4.0)
+_SPREAD = np.array([[-2.0], [-1.0], [0.0], [1.0], [2.0]]) * 1e-4  # rad, seed spread
+
+
+def _seeds(row):
+    row = np.asarray(row, dtype=float)
+    # A different spread per column, so that differences between columns spread too.
+    return row[None, :] + _SPREAD * (1.0 + np.arange(row.size))
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ((0.19, 0.20, 0.21, 0.24), (0.185, 0.188, 0.19, 0.20), REPRODUCED),
+    ((0.19, 0.20, 0.21, 0.24), (0.1901, 0.188, 0.19, 0.20), PARTLY),  # not lower at 0 V
+    ((0.19, 0.20, 0.21, 0.24), (0.20, 0.21, 0.22, 0.25), NOT_REPRODUCED),
+])
+def test_table5_order(t1, it2, verdict):
+    claim = claims.judge_table5_order(AMPS, _seeds(t1), _seeds(it2))
+    assert claim.verdict == verdict, claim.reason
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ((0.19, 0.20, 0.21, 0.24), (0.185, 0.188, 0.19, 0.20), REPRODUCED),
+    ((0.19, 0.20, 0.20, 0.24), (0.185, 0.188, 0.19, 0.20), PARTLY),  # gap shrinks 1 -> 2 V
+    ((0.19, 0.20, 0.21, 0.22), (0.18, 0.19, 0.20, 0.23), NOT_REPRODUCED),
+])
+def test_gap_growth(t1, it2, verdict):
+    claim = claims.judge_gap_growth(AMPS, _seeds(t1), _seeds(it2))
+    assert claim.verdict == verdict, claim.reason
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ((0.19, 0.20, 0.21, 0.24), (0.185, 0.188, 0.19, 0.20), REPRODUCED),  # +26 % vs +8 %
+    ((0.19, 0.20, 0.21, 0.24), (0.185, 0.19, 0.20, 0.215), PARTLY),  # +26 % vs +16 %
+    ((0.19, 0.20, 0.21, 0.20), (0.185, 0.19, 0.20, 0.215), NOT_REPRODUCED),
+])
+def test_degradation(t1, it2, verdict):
+    claim = claims.judge_degradation(AMPS, _seeds(t1), _seeds(it2))
+    assert claim.verdict == verdict, claim.reason
+
+
+def test_degradation_within_the_spread_is_partly():
+    rng = np.random.default_rng(3)
+    t1 = np.array([0.19, 0.24]) + rng.normal(0, 0.02, size=(5, 2))
+    it2 = np.array([0.19, 0.235]) + rng.normal(0, 0.02, size=(5, 2))
+    claim = claims.judge_degradation((0.0, 4.0), t1, it2)
+    comparison = claim.numbers["comparison"]
+    assert claim.verdict == (PARTLY if comparison["sign_right"] else NOT_REPRODUCED)
+    assert not comparison["significant"]
+
+
+PRESETS = {"table3": {"t1": 1.45, "it2": 1.44}, "table3-inverse-k2": {"t1": 0.25, "it2": 0.35}}
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ([0.1, 0.11, 0.12], [0.1, 0.12, 0.13], REPRODUCED),
+    ([0.1, 0.11, 0.30], [0.1, 0.12, 0.13], PARTLY),  # one T1 seed worse than a preset
+    ([1.5, 1.6], [1.5, 1.7], NOT_REPRODUCED),
+])
+def test_pso_improves(t1, it2, verdict):
+    claim = claims.judge_pso_improves(PRESETS, {"t1": t1, "it2": it2})
+    assert claim.verdict == verdict, claim.reason
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ([0.20, 0.201, 0.202, 0.199, 0.2], [0.18, 0.181, 0.182, 0.179, 0.18], REPRODUCED),
+    ([0.20, 0.25, 0.15, 0.22, 0.18], [0.19, 0.24, 0.15, 0.21, 0.18], PARTLY),
+    ([0.20], [0.19], PARTLY),  # --quick: one seed, no spread
+    ([0.18, 0.181, 0.182], [0.20, 0.201, 0.202], NOT_REPRODUCED),
+])
+def test_pso_it2_below_t1(t1, it2, verdict):
+    claim = claims.judge_pso_it2_below_t1(t1, it2)
+    assert claim.verdict == verdict, claim.reason
+
+
+@pytest.mark.parametrize("literal, alternative, verdict", [
+    ((1.45, 1.40), (0.25, 0.35), REPRODUCED),
+    ((1.45, 1.4499), (0.35, 0.25), PARTLY),  # 0.007 % lower is no better
+    ((1.40, 1.45), (0.25, 0.35), NOT_REPRODUCED),
+])
+def test_sim1_it2_better(literal, alternative, verdict):
+    mrse = {"table3": dict(zip(("t1", "it2"), literal)),
+            "table3-inverse-k2": dict(zip(("t1", "it2"), alternative))}
+    assert claims.judge_sim1_it2_better(mrse).verdict == verdict
+
+
+def _per_reading(literal, alternative):
+    return {"table3": {"t1": literal[0], "it2": literal[1]},
+            "table3-inverse-k2": {"t1": alternative[0], "it2": alternative[1]}}
+
+
+@pytest.mark.parametrize("overshoot, steady, verdict", [
+    (_per_reading(([5, 2], [3, 0]), ([0, 0], [0, 0])),
+     _per_reading(([1e-4, 1e-4], [2e-4, 0]), ([0.05, 0.05], [0.05, 0.05])), REPRODUCED),
+    (_per_reading(([0, 0], [0, 0]), ([5, 5], [5, 5])),
+     _per_reading(([0.1, 0.1], [0.1, 0.1]), ([1e-4, 1e-4], [1e-4, 1e-4])), PARTLY),
+    (_per_reading(([5, 0], [0, 0]), ([0, 0], [0, 0])),
+     _per_reading(([1e-4, 1e-4], [1e-4, 1e-4]), ([0.1, 0.1], [0.1, 0.1])), PARTLY),
+    (_per_reading(([0, 0], [0, 0]), ([0, 0], [0, 0])),
+     _per_reading(([1e-4, 1e-4], [1e-4, 1e-4]), ([0.1, 0.1], [0.1, 0.1])), NOT_REPRODUCED),
+    (_per_reading(([math.nan] * 2, [5, 5]), ([0, 0], [0, 0])),  # a failed run never counts
+     _per_reading(([math.nan] * 2, [1e-4, 1e-4]), ([0.1, 0.1], [0.1, 0.1])), PARTLY),
+])
+def test_sim1_shape(overshoot, steady, verdict):
+    claim = claims.judge_sim1_shape(overshoot, steady)
+    assert claim.verdict == verdict, claim.reason
+
+
+@pytest.mark.parametrize("errors, verdict", [
+    (_per_reading(([0.03, 0.015], [0.02, 0.04]), ([0.2, 0.2], [0.2, 0.2])), REPRODUCED),
+    (_per_reading(([0.3, 0.3], [0.3, 0.3]), ([0.02, 0.02], [0.02, 0.02])), PARTLY),
+    (_per_reading(([0.3, 0.02], [0.3, 0.3]), ([0.3, 0.3], [0.3, 0.3])), PARTLY),
+    (_per_reading(([0.3, 0.009], [0.3, 0.3]), ([0.3, 0.3], [0.3, 0.3])), NOT_REPRODUCED),
+])
+def test_sim2_error_size(errors, verdict):
+    # 0.009 / 0.02 = 0.45 is outside the factor of 2; 0.015 / 0.02 = 0.75 is inside.
+    assert claims.judge_sim2_error_size(errors).verdict == verdict
+
+
+@pytest.mark.parametrize("peak, changes, verdict", [
+    (_per_reading(([20, 30], [25, 35]), ([40, 40], [40, 40])),
+     _per_reading(([0, 0], [0, 0]), ([9, 9], [9, 9])), REPRODUCED),
+    (_per_reading(([40, 40], [40, 40]), ([20, 30], [25, 35])),
+     _per_reading(([9, 9], [9, 9]), ([0, 0], [0, 0])), PARTLY),
+    (_per_reading(([20, 30], [40, 40]), ([40, 40], [40, 40])),
+     _per_reading(([0, 0], [0, 0]), ([9, 9], [9, 9])), PARTLY),
+    (_per_reading(([20, 30], [25, 35]), ([40, 40], [40, 40])),
+     _per_reading(([1, 0], [0, 2]), ([9, 9], [9, 9])), NOT_REPRODUCED),
+])
+def test_sim2_voltages(peak, changes, verdict):
+    assert claims.judge_sim2_voltages(peak, changes, 40.0).verdict == verdict
+
+
+@pytest.mark.parametrize("t1, it2, verdict", [
+    ([[7e-3, 8e-3], [6e-3, 9e-3]], [[6e-3, 8e-3], [5e-3, 7e-3]], REPRODUCED),
+    ([[7e-4, 8e-4], [6e-4, 9e-4]], [[6e-3, 8e-3], [5e-3, 7e-3]], PARTLY),
+    ([[7e-4, 8e-4], [6e-4, 9e-4]], [[6e-2, 8e-2], [5e-2, 7e-2]], NOT_REPRODUCED),
+])
+def test_tuned_tracking_size(t1, it2, verdict):
+    claim = claims.judge_tuned_tracking_size({"t1": t1, "it2": it2})
+    assert claim.verdict == verdict, claim.reason
+
+
+def _delay_data(t1, it2):
+    return {"t1": _seeds(t1), "it2": _seeds(it2)}
+
+
+@pytest.mark.parametrize("overshoot, oscillation, verdict", [
+    (_delay_data((20, 30), (10, 15)), _delay_data((12, 20), (6, 9)), REPRODUCED),
+    (_delay_data((20, 30), (25, 35)), _delay_data((12, 20), (10, 25)), PARTLY),
+    (_delay_data((20, 30), (25, 35)), _delay_data((12, 20), (14, 22)), NOT_REPRODUCED),
+])
+def test_delay(overshoot, oscillation, verdict):
+    claim = claims.judge_delay((0.2, 0.3), overshoot, oscillation)
+    assert claim.verdict == verdict, claim.reason
+
+
+def test_failed_it2_runs_under_delay_count_against_it2():
+    overshoot = {"t1": _seeds((20, 30)), "it2": np.full((5, 2), math.nan)}
+    oscillation = {"t1": _seeds((12, 20)), "it2": np.full((5, 2), math.nan)}
+    assert claims.judge_delay((0.2, 0.3), overshoot, oscillation).verdict == NOT_REPRODUCED
+
+
+def test_rules_refuse_malformed_input():
+    with pytest.raises(ValueError, match="increasing"):
+        claims.judge_table5_order((0.0, 0.0), [[1, 2]], [[1, 2]])
+    with pytest.raises(ValueError, match="one row per seed"):
+        claims.judge_table5_order(AMPS, [[1, 2]], [[1, 2]])
+    with pytest.raises(ValueError, match="reading"):
+        claims.judge_sim1_it2_better({"table3": {"t1": 1.0, "it2": 0.9}})
+    with pytest.raises(ValueError, match="verdict"):
+        claims.Claim("k", "c", "s", "p", "o", "maybe", "r", {})
