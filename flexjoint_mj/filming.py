@@ -16,7 +16,7 @@ import numpy as np
 from flexjoint_mj.trajectory import Trajectory
 from flexjoint_mj.video import VideoSettings, frame_sample_indices, render_frames, write_mp4
 
-__all__ = ["film_runs", "scene_model"]
+__all__ = ["film_runs", "still_frame", "scene_model"]
 
 
 def scene_model(params=None):
@@ -61,6 +61,63 @@ def _stream(model, label: str, run: Trajectory, indices: np.ndarray, settings: V
                          captions=captions, settings=settings)
 
 
+def _checked_runs(runs: Sequence[tuple[str, Trajectory]]) -> np.ndarray:
+    if not runs:
+        raise ValueError("filming needs at least one run")
+    time_s = runs[0][1].time_s
+    for label, run in runs[1:]:
+        if run.time_s.shape != time_s.shape or not np.allclose(run.time_s, time_s):
+            raise ValueError(f"run {label!r} has other sample times than {runs[0][0]!r}")
+    return time_s
+
+
+def _settings(fps: float, width: int | None, height: int, camera: str) -> VideoSettings:
+    return VideoSettings(fps=fps, width=width or (height * 4 // 3) // 2 * 2,
+                         height=height, camera=camera)
+
+
+def still_frame(runs: Sequence[tuple[str, Trajectory]], path, *, time_s: float | None = None,
+                width: int | None = None, height: int = 360, camera: str = "side",
+                params=None) -> float:
+    """Write one frame of the runs (side by side) as a PNG; return its time, s.
+
+    Parameters
+    ----------
+    runs : ``(label, trajectory)`` pairs with the same sample times.
+    path : output ``.png`` path (written atomically).
+    time_s : simulated time of the frame, s (default: halfway through the run); the
+        latest sample at or before it is shown.
+    width, height, camera, params : as for :func:`film_runs`.
+    """
+    import io
+    import pathlib
+
+    from PIL import Image
+
+    from flexjoint_mj.trajectory import atomic_write
+
+    path = pathlib.Path(path)
+    if path.suffix.lower() != ".png":
+        raise ValueError(f"still path {str(path)!r} must end in .png")
+    samples = _checked_runs(runs)
+    if time_s is None:
+        time_s = 0.5 * (samples[0] + samples[-1])
+    if not (np.isfinite(time_s) and samples[0] <= time_s <= samples[-1]):
+        raise ValueError(
+            f"still time {time_s!r} s is outside the run ({samples[0]:g} to {samples[-1]:g} s)"
+        )
+    index = np.array([int(np.searchsorted(samples, time_s + 1e-9, side="right") - 1)])
+    settings = _settings(30.0, width, height, camera)
+    model = scene_model(params)
+    panels = [next(iter(_stream(model, label, run, index, settings))) for label, run in runs]
+    buffer = io.BytesIO()
+    Image.fromarray(np.concatenate(panels, axis=1)).save(buffer, format="png", optimize=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as handle:
+        handle.write(buffer.getvalue())
+    return float(samples[index[0]])
+
+
 def film_runs(runs: Sequence[tuple[str, Trajectory]], path, *, fps: float = 30.0,
               width: int | None = None, height: int = 360, camera: str = "side",
               params=None) -> int:
@@ -75,14 +132,8 @@ def film_runs(runs: Sequence[tuple[str, Trajectory]], path, *, fps: float = 30.0
     camera : camera of ``models/scene.xml``.
     params : plant constants for the model's geometry (default the paper's).
     """
-    if not runs:
-        raise ValueError("film_runs needs at least one run")
-    time_s = runs[0][1].time_s
-    for label, run in runs[1:]:
-        if run.time_s.shape != time_s.shape or not np.allclose(run.time_s, time_s):
-            raise ValueError(f"run {label!r} has other sample times than {runs[0][0]!r}")
-    settings = VideoSettings(fps=fps, width=width or (height * 4 // 3) // 2 * 2,
-                             height=height, camera=camera)
+    time_s = _checked_runs(runs)
+    settings = _settings(fps, width, height, camera)
     model = scene_model(params)
     indices = frame_sample_indices(time_s, fps)
     streams = [_stream(model, label, run, indices, settings) for label, run in runs]

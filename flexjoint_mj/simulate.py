@@ -8,8 +8,8 @@ package, controller kinds from the parameter-file loader.
 
 With no output flag it prints the metrics table and writes
 ``renders/<scenario>-<controller>.png`` and ``.mp4`` (relative to the working
-directory). Any of ``--json``, ``--plot``, ``--video``, ``--save`` selects exactly the
-outputs asked for. Bad input gives one line on stderr and exit status 2, before
+directory). Any of ``--json``, ``--plot``, ``--video``, ``--save``, ``--still`` selects
+exactly the outputs asked for. Bad input gives one line on stderr and exit status 2, before
 anything is written; every file is written whole or not at all.
 """
 
@@ -90,6 +90,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write an MP4 video of the arm (ghost: desired pose)")
     parser.add_argument("--save", metavar="FILE", type=pathlib.Path,
                         help="save the trajectory (.npz, loadable, or .csv)")
+    parser.add_argument("--still", metavar="FILE.png", type=pathlib.Path,
+                        help="write one video frame as a picture (time: --still-time)")
+    parser.add_argument("--still-time", metavar="SECONDS", type=float, default=None,
+                        help="simulated time of the --still frame (default: halfway)")
     parser.add_argument("--fps", type=float, default=30.0,
                         help="video frames per second of simulated time (default 30)")
     parser.add_argument("--version", action="version", version=f"flexjoint_mj {__version__}")
@@ -204,12 +208,12 @@ def _cell(value: float) -> str:
 
 
 def _output_paths(args, scenario_name: str, label: str) -> dict[str, pathlib.Path | None]:
-    chosen = {name: getattr(args, name) for name in ("json", "plot", "video", "save")}
+    chosen = {name: getattr(args, name) for name in ("json", "plot", "video", "save", "still")}
     if not any(chosen.values()):
         base = pathlib.Path("renders") / f"{scenario_name}-{label}"
         chosen["plot"], chosen["video"] = base.with_suffix(".png"), base.with_suffix(".mp4")
     suffixes = {"json": (".json",), "plot": (".png",), "video": (".mp4",),
-                "save": (".npz", ".csv")}
+                "save": (".npz", ".csv"), "still": (".png",)}
     for name, path in chosen.items():
         if path is not None and path.suffix.lower() not in suffixes[name]:
             raise CommandError(
@@ -242,7 +246,7 @@ def _resolve_runs(args) -> list[tuple[str, Any, str]]:
 
 
 def _write_outputs(results: list[RunResult], outputs, *, plant: str, sources: list[str],
-                   fps: float) -> list[str]:
+                   fps: float, still_time: float | None) -> list[str]:
     from flexjoint_mj.trajectory import atomic_write
 
     written = []
@@ -271,6 +275,12 @@ def _write_outputs(results: list[RunResult], outputs, *, plant: str, sources: li
         figure = plot_runs({r.label: r.trajectory for r in results}, title=title)
         save_figure(figure, outputs["plot"])
         written.append(str(outputs["plot"]))
+    if outputs["still"] is not None:
+        from flexjoint_mj.filming import still_frame
+
+        shown = still_frame([(r.label, r.trajectory) for r in results], outputs["still"],
+                            time_s=still_time)
+        written.append(f"{outputs['still']} (t = {shown:g} s)")
     if outputs["video"] is not None:
         from flexjoint_mj.filming import film_runs
 
@@ -290,6 +300,12 @@ def _main(args) -> int:
     settings = loop_settings(args)
     if not (math.isfinite(args.fps) and args.fps > 0):
         raise CommandError(f"--fps {args.fps}: must be a positive number")
+    if args.still_time is not None:
+        if args.still is None:
+            raise CommandError("--still-time needs --still FILE.png")
+        duration = settings.scenario.duration_s
+        if not (math.isfinite(args.still_time) and 0.0 <= args.still_time <= duration):
+            raise CommandError(f"--still-time {args.still_time}: must lie in [0, {duration:g}] s")
     planned = _resolve_runs(args)
     label = "both" if len(planned) > 1 else planned[0][0]
     outputs = _output_paths(args, settings.scenario.name, label)
@@ -306,7 +322,8 @@ def _main(args) -> int:
     )
     print(format_table(results, header))
     for path in _write_outputs(results, outputs, plant=args.plant,
-                               sources=[source for *_, source in planned], fps=args.fps):
+                               sources=[source for *_, source in planned], fps=args.fps,
+                               still_time=args.still_time):
         print(f"wrote {path}")
     return 0
 

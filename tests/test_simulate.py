@@ -191,3 +191,32 @@ def test_both_controllers_side_by_side(tmp_path, capsys):
     width, height = next(reader)["size"]
     assert (width, height) == (960, 360)  # two 480 x 360 panels
     assert sum(1 for _ in reader) == 7  # 0.2 s at 30 fps: frames at 0, 1/30, ..., 6/30
+
+
+def test_still_frame_is_a_picture_at_the_asked_time(tmp_path, capsys):
+    still = tmp_path / "still.png"
+    status, stdout, stderr = _run_main(
+        ["--scenario", "setpoint", "--preset", SMOOTH, "--duration", "0.5",
+         "--plant", "analytic", "--still", str(still), "--still-time", "0.25"], capsys)
+    if "no off-screen OpenGL backend" in stderr:
+        pytest.skip(stderr.strip())
+    assert status == 0, stderr
+    import matplotlib.image
+
+    image = matplotlib.image.imread(still)
+    assert image.shape[:2] == (360, 480)
+    assert image[..., :3].std() > 0.05  # a rendered scene, not a blank page
+    assert "t = 0.25 s" in stdout
+    assert [p.name for p in tmp_path.iterdir()] == ["still.png"]
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--still-time", "1"], "needs --still"),
+    (["--still", "{out}.png", "--still-time", "3"], "--still-time"),
+])
+def test_bad_still_requests_refused(argv, fragment, tmp_path, capsys):
+    argv = ["--scenario", "setpoint", "--preset", SMOOTH, "--duration", "1"] + [
+        a.format(out=tmp_path / "s") for a in argv]
+    status, _, stderr = _run_main(argv, capsys)
+    assert status == 2 and fragment in stderr
+    assert list(tmp_path.iterdir()) == []
