@@ -12,6 +12,14 @@ that finished: ``--out`` the parameter file (``simulate --params`` loads it),
 ``--json`` the results, ``--plot`` the convergence curve (the paper's Fig. 13).
 Bad input gives one line on stderr and exit status 2 before anything is written.
 
+JSON keys: ``best_cost`` (the twin's MRSE of the best controller, rad),
+``evaluations``, ``iterations``, ``history`` (best cost after each iteration, all of
+them for a resumed run), ``wall_seconds`` (the swarm's time in this process; a resumed
+run counts its own part only), ``seed``, ``resumed``, ``settings``, ``search_space``
+(the box's ranges), ``best_point`` (unit box), ``best_vector`` (contract layout),
+``parameters`` (the ``--out`` content), ``mujoco_check`` (``mrse_twin``,
+``mrse_mujoco``, ``relative_gap``, ``seconds``) and ``version``.
+
 ``--checkpoint FILE`` keeps the swarm's state after every iteration (and the tune
 settings beside it, in ``FILE.tune.json``, so that a resume with other settings is
 refused). Ctrl-C lets the iteration in progress finish, keeps the checkpoint, and
