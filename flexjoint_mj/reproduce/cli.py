@@ -1,0 +1,214 @@
+"""``python -m flexjoint_mj.reproduce``: the reproduction study from the command line.
+
+The command parses and validates its flags, runs :func:`~.study.run_study`, writes the
+outputs (:func:`~.report.write_outputs`) and prints the verdicts. Progress goes to
+stderr: a tqdm bar per tuning on a terminal, one line per stage otherwise.
+
+Ctrl-C during a tuning lets the swarm finish its iteration and keep its checkpoint,
+then exits with status 130 (a second Ctrl-C stops at once; the previous checkpoint
+stays valid); anywhere else it stops at once with 130. Either way every finished
+tuning stays cached in ``DIR/tunings/``, and the same command resumes. Bad
+arguments give one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import pathlib
+import shlex
+import signal
+import sys
+import time
+from typing import Sequence
+
+from flexjoint_mj import __version__
+from flexjoint_mj.cli import EXIT_INTERRUPTED, CommandError, OneLineParser, fail, run_command
+
+__all__ = ["main", "build_parser", "PROG", "DEFAULT_OUT"]
+
+PROG = "python -m flexjoint_mj.reproduce"
+DEFAULT_OUT = pathlib.Path("renders") / "reproduction"
+
+
+def build_parser() -> OneLineParser:
+    """Return the argument parser of the ``reproduce`` command."""
+    from flexjoint_mj.reproduce.settings import DEFAULT_SEEDS
+
+    parser = OneLineParser(
+        prog=PROG,
+        description=(
+            "Reproduce the paper's Simulations 1-5 and Table 5 claim by claim: tune T1, IT2 "
+            "and PD baselines by PSO over several seeds, compare them, test robustness, and "
+            "write a Markdown report with figures and results.json."
+        ),
+    )
+    parser.add_argument("--out", metavar="DIR", type=pathlib.Path, default=DEFAULT_OUT,
+                        help=f"output folder (default {DEFAULT_OUT.as_posix()}/); a full run "
+                             "caches its tunings in DIR/tunings/")
+    parser.add_argument("--quick", action="store_true",
+                        help="no tuning: the shipped tuned files as one seed per kind, a "
+                             "small robustness study, no videos (a few minutes)")
+    parser.add_argument("--seeds", metavar="N", type=int, default=None,
+                        help=f"PSO seeds per kind in a full run (default {DEFAULT_SEEDS})")
+    parser.add_argument("--threads", metavar="N", type=int, default=None,
+                        help="worker threads of the twin (default: all cores)")
+    parser.add_argument("--json", metavar="FILE", type=pathlib.Path,
+                        help="also write results.json to FILE")
+    parser.add_argument("--no-videos", action="store_true",
+                        help="full run: do not film T1 against IT2")
+    parser.add_argument("--version", action="version", version=f"flexjoint_mj {__version__}")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; return the exit status (0 ok, 2 bad input, 130 interrupted)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    command = " ".join([PROG] + [shlex.quote(a) for a in (sys.argv[1:] if argv is None
+                                                          else list(argv))])
+    return run_command(lambda: _main(args, command), parser.prog)
+
+
+def _settings(args):
+    from flexjoint_mj.reproduce.settings import DEFAULT_SEEDS, full_settings, quick_settings
+
+    if args.quick and args.seeds is not None:
+        raise CommandError("--seeds applies to a full run; --quick uses the shipped tunings")
+    if args.quick and args.no_videos:
+        raise CommandError("--no-videos applies to a full run; --quick films nothing")
+    seeds = DEFAULT_SEEDS if args.seeds is None else args.seeds
+    if seeds < 1:
+        raise CommandError(f"--seeds {seeds}: give a whole number >= 1")
+    if args.threads is not None:
+        import numba
+
+        available = numba.config.NUMBA_NUM_THREADS
+        if not 1 <= args.threads <= available:
+            raise CommandError(f"--threads {args.threads}: give 1 to {available}")
+    if args.out.exists() and not args.out.is_dir():
+        raise CommandError(f"--out {args.out}: is a file; give a folder")
+    if args.json is not None:
+        if args.json.suffix.lower() != ".json":
+            raise CommandError(f"--json {args.json}: the file name must end in .json")
+        if args.json.is_dir():
+            raise CommandError(f"--json {args.json}: is a folder; give a file name")
+    if args.quick:
+        return quick_settings(threads=args.threads)
+    settings = full_settings(seeds=seeds, threads=args.threads)
+    if args.no_videos:
+        import dataclasses
+
+        settings = dataclasses.replace(settings, videos=False)
+    return settings
+
+
+class _Interrupts:
+    """SIGINT during a tuning: stop after the iteration; a second one, or one elsewhere: now."""
+
+    def __init__(self) -> None:
+        self.tuning = False
+        self.requested = False
+        self._previous = None
+
+    def _handle(self, signum, frame) -> None:
+        if self.tuning and not self.requested:
+            self.requested = True
+            return
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> "_Interrupts":
+        self._previous = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        signal.signal(signal.SIGINT, self._previous)
+
+
+def _progress(interrupts: _Interrupts):
+    from flexjoint_mj.reproduce.study import Progress
+
+    terminal = sys.stderr.isatty()
+
+    class Lines(Progress):
+        """One line per stage and per tuning; a tqdm bar per tuning on a terminal."""
+
+        def __init__(self) -> None:
+            self.bar = None
+
+        def close(self) -> None:
+            """Remove the progress bar, if one is drawn."""
+            if self.bar is not None:
+                self.bar.close()
+                self.bar = None
+
+        def stage(self, name: str, index: int, total: int) -> None:
+            self.close()
+            interrupts.tuning = name == "tuning"
+            print(f"[{index}/{total}] {name}", file=sys.stderr, flush=True)
+
+        def tuning(self, kind: str, seed: int, how: str, iterations: int) -> None:
+            self.close()
+            words = {"cache": "cached", "resume": "resuming", "new": "tuning"}[how]
+            if terminal and how != "cache":
+                from tqdm import tqdm
+
+                self.bar = tqdm(total=iterations, desc=f"  {kind} seed {seed}", unit="it",
+                                file=sys.stderr, leave=False)
+            else:
+                print(f"  {kind} seed {seed}: {words}", file=sys.stderr, flush=True)
+
+        def iteration(self, record) -> None:
+            if self.bar is not None:
+                self.bar.n = record.iteration
+                self.bar.set_postfix_str(f"best MRSE {record.best_cost:.5g}", refresh=False)
+                self.bar.refresh()
+
+        def stop_requested(self) -> bool:
+            return interrupts.requested
+
+        def report_stage(self, name: str) -> None:
+            self.close()
+            interrupts.tuning = False
+            print(f"[report] {name}", file=sys.stderr, flush=True)
+
+    return Lines()
+
+
+def _main(args, command: str) -> int:
+    settings = _settings(args)
+    from flexjoint_mj.reproduce.report import write_outputs
+    from flexjoint_mj.reproduce.study import run_study
+    from flexjoint_mj.reproduce.tuning import TuningInterrupted
+
+    start = time.perf_counter()
+    with _Interrupts() as interrupts:
+        progress = _progress(interrupts)
+        try:
+            results = run_study(settings, args.out, progress=progress)
+        except TuningInterrupted as stopped:
+            progress.close()
+            return fail(PROG, str(stopped), EXIT_INTERRUPTED)
+        progress.report_stage("study done")
+        payload = write_outputs(results, args.out, wall_s=time.perf_counter() - start,
+                                command=command, extra_json=args.json,
+                                on_stage=progress.report_stage)
+        if not settings.quick:
+            _write_best(results, args.out, settings.tuning.seeds)
+    for claim in results.claims:
+        print(f"{claim.verdict:>15}  {claim.claim}")
+    print(f"wrote {args.out / 'report.md'}, {args.out / 'results.json'} and "
+          f"{len(payload['figures'])} figures"
+          + (f", {len(payload['videos'])} videos" if payload["videos"] else ""))
+    print(f"wall time {payload['meta']['wall_seconds']:.0f} s")
+    return 0
+
+
+def _write_best(results, out_dir: pathlib.Path, seeds: int) -> None:
+    """Write each kind's best seed to ``DIR/best/<kind>.json``, ready to ship."""
+    from flexjoint_mj.controllers import save_controller
+    from flexjoint_mj.reproduce.tuning import ship_meta
+
+    folder = out_dir / "best"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, tuning in results.best.items():
+        save_controller(tuning.controller, folder / f"{name}.json",
+                        meta=ship_meta(tuning, seeds=seeds))

@@ -1,0 +1,379 @@
+"""The study's simulations, one function each, returning frozen result records.
+
+Every run goes through the batched twin (:func:`flexjoint_mj.twin.simulate_batch`: the
+analytic plant in closed loop, the per-step loop's exact semantics), with each
+controller's own settings (an IT2 controller keeps its type reducer, a PD its gravity
+compensation), so any number here can be re-derived with ``python -m
+flexjoint_mj.simulate --plant analytic``. The Monte-Carlo sample is cross-checked on
+:class:`~flexjoint_mj.plant.MujocoPlant` per step (:func:`mujoco_crosscheck`).
+
+No printing and no files here: the study and the report do that.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.scenarios import Scenario, get_scenario
+from flexjoint_mj.signals import Disturbance
+from flexjoint_mj.trajectory import Trajectory
+from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+__all__ = ["Runs", "MonteCarlo", "CrossCheck", "run_controllers", "preset_runs",
+           "tuned_runs", "table5", "delay_runs", "draw_plants", "monte_carlo",
+           "disturbance_delay_grid", "mujoco_crosscheck", "PERTURBED_FIELDS"]
+
+PERTURBED_FIELDS = ("m", "K", "R", "Km")
+"""Plant constants scaled by the Monte-Carlo draws (Kb moves with Km: one constant in SI)."""
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Runs:
+    """One closed-loop set-up run for several controllers of one kind.
+
+    Attributes
+    ----------
+    kind : str
+        Study kind (or controller kind, for the presets).
+    scenario : str
+        Scenario name.
+    amplitude_v : float
+        Pulse disturbance amplitude, V (0: none).
+    delay_s : float
+        Feedback delay, s.
+    mrse : ndarray, shape (n,)
+        Eq. (22) per controller, rad; +inf for a failed run.
+    failed : ndarray of bool, shape (n,)
+        Runs stopped by divergence.
+    metrics : dict of str to ndarray, or None
+        :func:`flexjoint_mj.metrics.metric_arrays` per controller (recorded runs).
+    trajectories : dict of int to Trajectory
+        The runs kept whole (for figures and videos), by index.
+    """
+
+    kind: str
+    scenario: str
+    amplitude_v: float
+    delay_s: float
+    mrse: np.ndarray
+    failed: np.ndarray
+    metrics: Mapping[str, np.ndarray] | None
+    trajectories: Mapping[int, Trajectory]
+
+    def metric(self, name: str) -> np.ndarray:
+        """Return one recorded metric (``ValueError`` if the runs were not recorded)."""
+        if self.metrics is None:
+            raise ValueError(f"{self.kind} on {self.scenario} was not recorded: no {name!r}")
+        return self.metrics[name]
+
+
+def _own_settings(controller: Any) -> dict[str, Any]:
+    """The twin settings a controller carries: its IT2 reducer or its PD compensation."""
+    if controller.kind == "it2":
+        return {"type_reduction": controller.type_reduction}
+    if controller.kind == "pd":
+        return {"gravity_compensation": controller.gravity_compensation}
+    return {}
+
+
+def _batch(controllers: Sequence[Any]) -> ControllerBatch:
+    """Return the twin batch of controllers of one kind, each keeping its own settings."""
+    controllers = list(controllers)
+    if not controllers:
+        raise ValueError("no controllers to run: give at least one")
+    kind, settings = controllers[0].kind, _own_settings(controllers[0])
+    if any(c.kind != kind or _own_settings(c) != settings for c in controllers[1:]):
+        raise ValueError("the controllers of one batch must share kind, type reducer and "
+                         "gravity compensation")
+    return ControllerBatch.from_controllers(controllers, **settings)
+
+
+def run_controllers(label: str, controllers: Sequence[Any], scenario: Scenario, *,
+                    amplitude_v: float = 0.0, delay_s: float = 0.0,
+                    params: PlantParams | Sequence[PlantParams] | None = None,
+                    record: bool = False, keep: Sequence[int] = (),
+                    threads: int | None = None) -> Runs:
+    """Run each controller once through a set-up on the twin; return the :class:`Runs`.
+
+    Parameters
+    ----------
+    label : str
+        Kind name for the record.
+    controllers : sequence
+        Controllers of one kind (fuzzy or PD), each run once.
+    scenario : Scenario
+        Reference, initial pose, duration.
+    amplitude_v : float
+        Pulse disturbance of Simulation 4 on both motors, V (0: none).
+    delay_s : float
+        Feedback delay, s (Simulation 5).
+    params : PlantParams or sequence of PlantParams, optional
+        The plant, for all runs or one per run (default the paper's).
+    record : bool
+        Record the series and compute every metric.
+    keep : sequence of int
+        Indices of runs to keep as trajectories (needs ``record``).
+    threads : int, optional
+        Twin worker threads.
+
+    Returns
+    -------
+    Runs
+    """
+    if keep and not record:
+        raise ValueError("keep needs record=True: only recorded runs have trajectories")
+    disturbance = Disturbance(amplitude_v) if amplitude_v != 0.0 else None
+    result = simulate_batch(_batch(controllers), scenario, disturbance=disturbance,
+                            delay_s=delay_s, params=params, record=record, threads=threads)
+    metrics = result.metric_arrays() if record else None
+    trajectories = {int(i): result.trajectory(int(i)) for i in keep}
+    return Runs(kind=label, scenario=scenario.name, amplitude_v=float(amplitude_v),
+                delay_s=float(delay_s), mrse=np.array(result.mrse), failed=np.array(result.failed),
+                metrics=metrics, trajectories=trajectories)
+
+
+def preset_runs(scenario_name: str, readings: Sequence[str], *,
+                threads: int | None = None) -> dict[str, dict[str, Runs]]:
+    """Return T1 and IT2 with the paper's Table 3 presets on a scenario (Simulations 1, 2).
+
+    Parameters
+    ----------
+    scenario_name : str
+        ``"setpoint"`` (Simulation 1) or ``"tracking"`` (Simulation 2).
+    readings : sequence of str
+        Preset names of :mod:`flexjoint_mj.fuzzy.presets`.
+    threads : int, optional
+        Twin worker threads.
+
+    Returns
+    -------
+    dict
+        ``{reading: {"t1": Runs, "it2": Runs}}``, recorded, the run kept (index 0).
+    """
+    from flexjoint_mj.fuzzy.presets import preset
+
+    scenario = get_scenario(scenario_name)
+    return {reading: {kind: run_controllers(kind, [preset(reading, kind)], scenario,
+                                            record=True, keep=(0,), threads=threads)
+                      for kind in ("t1", "it2")}
+            for reading in readings}
+
+
+def tuned_runs(tunings: Mapping[str, Sequence[Any]], scenario_name: str, *,
+               amplitude_v: float = 0.0, delay_s: float = 0.0, record: bool = True,
+               keep: Mapping[str, int] | None = None,
+               threads: int | None = None) -> dict[str, Runs]:
+    """Return every tuned controller (all seeds) of every kind on one set-up.
+
+    Parameters
+    ----------
+    tunings : mapping
+        Kind name to its tunings (objects with ``controller``), seed order.
+    scenario_name : str
+        Scenario.
+    amplitude_v, delay_s : float
+        Disturbance amplitude (V) and feedback delay (s).
+    record : bool
+        Record the series and every metric.
+    keep : mapping, optional
+        Kind name to the index of the seed to keep as a trajectory.
+    threads : int, optional
+        Twin worker threads.
+
+    Returns
+    -------
+    dict of str to Runs
+        One entry per kind, one run per seed.
+    """
+    scenario = get_scenario(scenario_name)
+    keep = {} if keep is None else keep
+    return {name: run_controllers(name, [t.controller for t in items], scenario,
+                                  amplitude_v=amplitude_v, delay_s=delay_s, record=record,
+                                  keep=(keep[name],) if record and name in keep else (),
+                                  threads=threads)
+            for name, items in tunings.items()}
+
+
+def table5(tunings: Mapping[str, Sequence[Any]], amplitudes_v: Sequence[float], *,
+           threads: int | None = None) -> dict[str, np.ndarray]:
+    """Return the set-point MRSE of every tuned seed under each pulse amplitude (Table 5).
+
+    Returns
+    -------
+    dict of str to ndarray
+        Kind name to MRSE, shape (seeds, amplitudes), rad.
+    """
+    columns = [tuned_runs(tunings, "setpoint", amplitude_v=a, record=False, threads=threads)
+               for a in amplitudes_v]
+    return {name: np.stack([column[name].mrse for column in columns], axis=1)
+            for name in tunings}
+
+
+def delay_runs(tunings: Mapping[str, Sequence[Any]], delays_s: Sequence[float], *,
+               keep: Mapping[str, int] | None = None,
+               threads: int | None = None) -> dict[float, dict[str, Runs]]:
+    """Return every tuned seed on the set point under each feedback delay (Simulation 5).
+
+    Returns
+    -------
+    dict
+        ``{delay_s: {kind: Runs}}``, recorded, with the ``keep`` seeds as trajectories.
+    """
+    return {float(d): tuned_runs(tunings, "setpoint", delay_s=d, keep=keep, threads=threads)
+            for d in delays_s}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MonteCarlo:
+    """Plants with parameter error and each kind's set-point MRSE on them.
+
+    Attributes
+    ----------
+    factors : ndarray, shape (draws, 4, 2)
+        Scale factor of each of :data:`PERTURBED_FIELDS` per joint.
+    plants : tuple of PlantParams
+        The drawn plants.
+    mrse : dict of str to ndarray, shape (draws,)
+        Kind name to MRSE on each plant, rad (+inf for a failed run).
+    nominal : dict of str to float
+        Kind name to the MRSE on the paper's plant, rad.
+    """
+
+    factors: np.ndarray
+    plants: tuple[PlantParams, ...]
+    mrse: Mapping[str, np.ndarray]
+    nominal: Mapping[str, float]
+
+
+def draw_plants(draws: int, spread: float, seed: int,
+                base: PlantParams = PAPER_PLANT) -> tuple[np.ndarray, tuple[PlantParams, ...]]:
+    """Return plants whose m, K, R and Km (with Kb) are scaled by uniform random factors.
+
+    Parameters
+    ----------
+    draws : int
+        Number of plants.
+    spread : float
+        Factors are uniform in ``[1 - spread, 1 + spread]``, independent per constant and
+        joint (``Kb`` takes ``Km``'s factor: Km = Kb in SI, NOTES.md).
+    seed : int
+        Seed of the ``numpy.random.Generator``.
+    base : PlantParams
+        The nominal plant.
+
+    Returns
+    -------
+    factors : ndarray, shape (draws, 4, 2)
+        Factor of each of :data:`PERTURBED_FIELDS` (rows) per joint (columns).
+    plants : tuple of PlantParams
+    """
+    rng = np.random.default_rng(seed)
+    factors = rng.uniform(1.0 - spread, 1.0 + spread, size=(draws, len(PERTURBED_FIELDS), 2))
+    plants = []
+    for row in factors:
+        changes = {name: tuple(np.multiply(getattr(base, name), row[i]))
+                   for i, name in enumerate(PERTURBED_FIELDS)}
+        changes["Kb"] = tuple(np.multiply(base.Kb, row[PERTURBED_FIELDS.index("Km")]))
+        plants.append(base.replace(**changes))
+    return factors, tuple(plants)
+
+
+def monte_carlo(best: Mapping[str, Any], draws: int, spread: float, seed: int, *,
+                threads: int | None = None) -> MonteCarlo:
+    """Return each kind's best tuned controller on the same randomly perturbed plants.
+
+    Parameters
+    ----------
+    best : mapping
+        Kind name to its best tuning (object with ``controller``).
+    draws, spread, seed
+        As :func:`draw_plants`.
+    threads : int, optional
+        Twin worker threads.
+
+    Returns
+    -------
+    MonteCarlo
+    """
+    factors, plants = draw_plants(draws, spread, seed)
+    scenario = get_scenario("setpoint")
+    mrse, nominal = {}, {}
+    for name, tuning in best.items():
+        runs = run_controllers(name, [tuning.controller] * draws, scenario, params=plants,
+                               threads=threads)
+        mrse[name] = runs.mrse
+        nominal[name] = float(run_controllers(name, [tuning.controller], scenario,
+                                              threads=threads).mrse[0])
+    factors.setflags(write=False)
+    return MonteCarlo(factors=factors, plants=plants, mrse=mrse, nominal=nominal)
+
+
+def disturbance_delay_grid(best: Mapping[str, Any], amplitudes_v: Sequence[float],
+                           delays_s: Sequence[float], *,
+                           threads: int | None = None) -> dict[str, np.ndarray]:
+    """Return each kind's best controller's set-point MRSE over amplitude x delay.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Kind name to MRSE, shape (amplitudes, delays), rad (+inf where a run failed).
+    """
+    scenario = get_scenario("setpoint")
+    grid = {}
+    for name, tuning in best.items():
+        cells = np.empty((len(amplitudes_v), len(delays_s)))
+        for i, amplitude in enumerate(amplitudes_v):
+            for j, delay in enumerate(delays_s):
+                cells[i, j] = run_controllers(name, [tuning.controller], scenario,
+                                              amplitude_v=amplitude, delay_s=delay,
+                                              threads=threads).mrse[0]
+        grid[name] = cells
+    return grid
+
+
+@dataclasses.dataclass(frozen=True)
+class CrossCheck:
+    """One Monte-Carlo plant run on both the twin and MuJoCo.
+
+    Attributes
+    ----------
+    kind : str
+        Kind name.
+    draw : int
+        Index of the Monte-Carlo plant.
+    twin_mrse, mujoco_mrse : float
+        MRSE on the twin and on ``MujocoPlant(params)`` per step, rad.
+    relative_gap : float
+        ``|mujoco / twin - 1|``.
+    """
+
+    kind: str
+    draw: int
+    twin_mrse: float
+    mujoco_mrse: float
+    relative_gap: float
+
+
+def mujoco_crosscheck(best: Mapping[str, Any], sample: MonteCarlo, draws: int) -> list[CrossCheck]:
+    """Re-run the first ``draws`` Monte-Carlo plants of every kind on MuJoCo, per step.
+
+    Returns
+    -------
+    list of CrossCheck
+    """
+    from flexjoint_mj.twin.tuning import mujoco_mrse
+
+    scenario = get_scenario("setpoint")
+    checks = []
+    for name, tuning in best.items():
+        for draw in range(draws):
+            twin = float(sample.mrse[name][draw])
+            mujoco = mujoco_mrse(tuning.controller, scenario, params=sample.plants[draw])
+            gap = abs(mujoco / twin - 1.0) if math.isfinite(twin) and twin > 0 else math.nan
+            checks.append(CrossCheck(name, draw, twin, mujoco, gap))
+    return checks

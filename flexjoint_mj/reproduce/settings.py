@@ -1,0 +1,237 @@
+"""What the reproduction study runs: its settings as frozen dataclasses.
+
+:func:`full_settings` is the study as shipped (the paper's swarm, five seeds per kind,
+200 Monte-Carlo draws); :func:`quick_settings` is the ``--quick`` run (no tuning, the
+shipped tuned files as a single "seed", a small robustness study). The kinds of
+controller the study tunes and compares are listed once, in :data:`STUDY_KINDS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from typing import Any
+
+from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
+from flexjoint_mj.reproduce.claims import PAPER_DELAYS_S, PAPER_TABLE5_AMPLITUDES_V, READINGS
+
+__all__ = ["StudyKind", "STUDY_KINDS", "study_kind", "TuningSettings", "RobustnessSettings",
+           "StudySettings", "full_settings", "quick_settings", "DEFAULT_SEEDS"]
+
+DEFAULT_SEEDS = 5  # issue 6: at least five PSO seeds per controller
+
+
+@dataclasses.dataclass(frozen=True)
+class StudyKind:
+    """One kind of controller in the study.
+
+    Attributes
+    ----------
+    name : str
+        Key in tables and file stem (``flexjoint_mj/data/tuned/<name>.json``).
+    controller : str
+        The controller kind of the twin and the parameter files (t1, it2, pd).
+    gravity_compensation : bool
+        PD with the static gravity voltage of the reference.
+    label : str
+        Short name in figures (also picks the colour of :mod:`flexjoint_mj.plots`).
+    title : str
+        Name in the report.
+    """
+
+    name: str
+    controller: str
+    gravity_compensation: bool
+    label: str
+    title: str
+
+
+STUDY_KINDS = (
+    StudyKind("t1", "t1", False, "t1", "T1 fuzzy"),
+    StudyKind("it2", "it2", False, "it2", "IT2 fuzzy"),
+    StudyKind("pd", "pd", False, "pd", "PD"),
+    StudyKind("pd-gravity", "pd", True, "pd+g", "PD + gravity compensation"),
+)
+"""The paper's two fuzzy controllers and the two linear baselines of issue 6, item 4."""
+
+
+def study_kind(name: str) -> StudyKind:
+    """Return the :class:`StudyKind` called ``name`` (``ValueError`` lists the names)."""
+    for kind in STUDY_KINDS:
+        if kind.name == name:
+            return kind
+    raise ValueError(f"unknown study kind {name!r}; known: "
+                     f"{', '.join(k.name for k in STUDY_KINDS)}")
+
+
+def _count(owner: str, name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+        raise ValueError(f"{owner}.{name} = {value!r}: must be a whole number >= {low}")
+    return int(value)
+
+
+def _times(owner: str, name: str, values: Any, *, positive_first: bool = False) -> tuple:
+    try:
+        items = tuple(float(v) for v in values)
+    except (TypeError, ValueError):
+        raise ValueError(f"{owner}.{name} = {values!r}: give a sequence of numbers") from None
+    if not items or not all(math.isfinite(v) and v >= 0.0 for v in items):
+        raise ValueError(f"{owner}.{name} = {values!r}: give finite values >= 0")
+    if any(b <= a for a, b in zip(items, items[1:])):
+        raise ValueError(f"{owner}.{name} = {values!r}: values must be increasing")
+    if positive_first and items[0] <= 0.0:
+        raise ValueError(f"{owner}.{name} = {values!r}: values must be > 0")
+    return items
+
+
+@dataclasses.dataclass(frozen=True)
+class TuningSettings:
+    """The swarm of Simulation 3, the same for every kind (issue 6, item 3).
+
+    Attributes
+    ----------
+    seeds : int
+        PSO seeds per kind (seeds ``0 .. seeds - 1``).
+    particles, iterations : int
+        Swarm size and iterations (the paper's 150 and 100).
+    c1, c2 : float
+        Acceleration coefficients (the paper's 2.05 each).
+    scenario : str
+        Scenario whose MRSE is the cost (the paper tunes on the set point).
+    """
+
+    seeds: int = DEFAULT_SEEDS
+    particles: int = PAPER_PARTICLES
+    iterations: int = PAPER_ITERATIONS
+    c1: float = PAPER_C1
+    c2: float = PAPER_C2
+    scenario: str = "setpoint"
+
+    def __post_init__(self) -> None:
+        for name in ("seeds", "particles", "iterations"):
+            object.__setattr__(self, name, _count("TuningSettings", name,
+                                                  getattr(self, name), 1))
+
+    @property
+    def evaluations(self) -> int:
+        """Closed-loop runs per tuning (the budget of every kind)."""
+        return self.particles * self.iterations
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class RobustnessSettings:
+    """The robustness study beyond the paper (issue 6, item 5).
+
+    Attributes
+    ----------
+    draws : int
+        Monte-Carlo plants.
+    spread : float
+        Each of m, K, R and Km (= Kb) is scaled per joint by an independent uniform
+        factor in ``[1 - spread, 1 + spread]``.
+    seed : int
+        Seed of the draws' generator.
+    amplitudes_v : tuple of float
+        Pulse amplitudes of the disturbance x delay grid, V.
+    delays_s : tuple of float
+        Feedback delays of the grid, s.
+    mujoco_checks : int
+        Draws re-run per kind on :class:`~flexjoint_mj.plant.MujocoPlant`.
+    """
+
+    draws: int = 200
+    spread: float = 0.2
+    seed: int = 20240601
+    amplitudes_v: tuple[float, ...] = (0.0, 1.0, 2.0, 4.0, 8.0)
+    delays_s: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2, 0.3)
+    mujoco_checks: int = 5
+
+    def __post_init__(self) -> None:
+        owner = "RobustnessSettings"
+        object.__setattr__(self, "draws", _count(owner, "draws", self.draws, 1))
+        object.__setattr__(self, "seed", _count(owner, "seed", self.seed, 0))
+        object.__setattr__(self, "mujoco_checks",
+                           _count(owner, "mujoco_checks", self.mujoco_checks, 0))
+        spread = float(self.spread)
+        if not 0.0 <= spread < 1.0:
+            raise ValueError(f"{owner}.spread = {self.spread!r}: a relative spread in [0, 1)")
+        object.__setattr__(self, "spread", spread)
+        object.__setattr__(self, "amplitudes_v", _times(owner, "amplitudes_v",
+                                                        self.amplitudes_v))
+        object.__setattr__(self, "delays_s", _times(owner, "delays_s", self.delays_s))
+        if self.mujoco_checks > self.draws:
+            raise ValueError(f"{owner}.mujoco_checks = {self.mujoco_checks}: at most the "
+                             f"{self.draws} draws")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings as a JSON-ready dict."""
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class StudySettings:
+    """Everything a study run does.
+
+    Attributes
+    ----------
+    quick : bool
+        Use the shipped tuned files instead of tuning (``--quick``).
+    tuning : TuningSettings
+        The swarm (ignored when ``quick``).
+    robustness : RobustnessSettings
+        Monte-Carlo draws, disturbance x delay grid, MuJoCo cross-checks.
+    table5_amplitudes_v : tuple of float
+        Pulse amplitudes of Table 5, V.
+    delays_s : tuple of float
+        Feedback delays of Simulation 5, s.
+    readings : tuple of str
+        Presets of Simulations 1 and 2 (Table 3 read literally and as x2 = z2/k2).
+    threads : int or None
+        Twin worker threads (None: all).
+    videos : bool
+        Film T1 against IT2 (MP4) into the output folder.
+    """
+
+    quick: bool = False
+    tuning: TuningSettings = dataclasses.field(default_factory=TuningSettings)
+    robustness: RobustnessSettings = dataclasses.field(default_factory=RobustnessSettings)
+    table5_amplitudes_v: tuple[float, ...] = PAPER_TABLE5_AMPLITUDES_V
+    delays_s: tuple[float, ...] = PAPER_DELAYS_S
+    readings: tuple[str, ...] = READINGS
+    threads: int | None = None
+    videos: bool = True
+
+    def __post_init__(self) -> None:
+        owner = "StudySettings"
+        object.__setattr__(self, "table5_amplitudes_v",
+                           _times(owner, "table5_amplitudes_v", self.table5_amplitudes_v))
+        object.__setattr__(self, "delays_s", _times(owner, "delays_s", self.delays_s,
+                                                    positive_first=True))
+        if self.threads is not None:
+            object.__setattr__(self, "threads", _count(owner, "threads", self.threads, 1))
+        if tuple(self.readings) != READINGS:
+            raise ValueError(f"{owner}.readings = {self.readings!r}: the claims are judged "
+                             f"on exactly {READINGS}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings as a JSON-ready dict."""
+        data = dataclasses.asdict(self)
+        data["tuning"] = None if self.quick else self.tuning.to_dict()
+        return data
+
+
+def full_settings(*, seeds: int = DEFAULT_SEEDS, threads: int | None = None) -> StudySettings:
+    """Return the full study: the paper's swarm for ``seeds`` seeds per kind, 200 draws."""
+    return StudySettings(quick=False, tuning=TuningSettings(seeds=seeds), threads=threads)
+
+
+def quick_settings(*, threads: int | None = None) -> StudySettings:
+    """Return the ``--quick`` study: shipped tunings, 20 draws, a 2 x 3 grid, 1 MuJoCo run."""
+    robustness = RobustnessSettings(draws=20, amplitudes_v=(0.0, 4.0),
+                                    delays_s=(0.0, 0.1, 0.3), mujoco_checks=1)
+    return StudySettings(quick=True, robustness=robustness, threads=threads, videos=False)

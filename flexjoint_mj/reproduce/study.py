@@ -1,0 +1,235 @@
+"""The whole study: tunings, the paper's five simulations, baselines, robustness, verdicts.
+
+:func:`run_study` runs every stage in order and returns one frozen
+:class:`StudyResults`; :mod:`.report` turns it into Markdown, figures and JSON.
+Progress goes through a :class:`Progress` object (the command line draws it); nothing
+here prints.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import pathlib
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.reproduce import claims as rules
+from flexjoint_mj.reproduce import experiments
+from flexjoint_mj.reproduce.claims import Claim
+from flexjoint_mj.reproduce.experiments import CrossCheck, MonteCarlo, Runs
+from flexjoint_mj.reproduce.settings import STUDY_KINDS, StudySettings
+from flexjoint_mj.reproduce.tuning import Tuning, best_tuning, shipped_tunings, tune_all
+
+__all__ = ["Progress", "StudyResults", "run_study", "judge", "kinds_in", "STAGES",
+           "TRACKED_SCENARIOS"]
+
+STAGES = ("tuning", "simulation 1", "simulation 2", "simulation 3", "table 5",
+          "simulation 5", "monte carlo", "grid", "mujoco check", "claims")
+"""The stages of :func:`run_study`, in order (the report adds its own)."""
+
+TRACKED_SCENARIOS = ("setpoint", "tracking", "sine")
+"""Scenarios every tuned controller runs (Simulation 3: Figs. 14-16, eq. 59)."""
+
+
+class Progress:
+    """Receives the study's progress; every method does nothing here (subclass it).
+
+    The study calls :meth:`stage` when a stage starts, :meth:`tuning` before each
+    tuning and :meth:`iteration` after each swarm iteration; it polls
+    :meth:`stop_requested` after each iteration (True stops the tuning, its checkpoint
+    intact).
+    """
+
+    def stage(self, name: str, index: int, total: int) -> None:
+        """A stage starts (``index`` from 1 of ``total``)."""
+
+    def tuning(self, kind: str, seed: int, how: str, iterations: int) -> None:
+        """A tuning starts: ``how`` is ``"cache"``, ``"resume"`` or ``"new"``."""
+
+    def iteration(self, record: Any) -> None:
+        """A swarm iteration finished (:class:`flexjoint_mj.pso.PSOIteration`)."""
+
+    def stop_requested(self) -> bool:
+        """Return whether the user asked to stop (the study then stops its tuning)."""
+        return False
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class StudyResults:
+    """Everything the study measured.
+
+    Attributes
+    ----------
+    settings : StudySettings
+        What was run.
+    tunings : dict of str to list of Tuning
+        Kind name to its tunings in seed order.
+    best : dict of str to Tuning
+        Kind name to its best seed (lowest swarm cost).
+    sim1, sim2 : dict
+        ``{reading: {"t1": Runs, "it2": Runs}}``: the presets on the set point
+        (Simulation 1) and on the tracking scenario (Simulation 2).
+    sim3 : dict
+        ``{scenario: {kind: Runs}}``: every tuned seed on the set point, the tracking
+        scenario and eq. 59 (Simulation 3).
+    table5 : dict of str to ndarray
+        Kind name to set-point MRSE, shape (seeds, amplitudes), rad (Simulation 4).
+    sim5 : dict
+        ``{delay_s: {kind: Runs}}`` (Simulation 5).
+    monte_carlo : MonteCarlo
+        Parameter-error draws and each kind's MRSE on them.
+    grid : dict of str to ndarray
+        Kind name to MRSE over amplitude x delay, rad.
+    crosschecks : list of CrossCheck
+        Monte-Carlo plants re-run on MuJoCo.
+    claims : list of Claim
+        The verdicts.
+    timings : dict of str to float
+        Seconds spent in each stage.
+    """
+
+    settings: StudySettings
+    tunings: Mapping[str, list[Tuning]]
+    best: Mapping[str, Tuning]
+    sim1: Mapping[str, Mapping[str, Runs]]
+    sim2: Mapping[str, Mapping[str, Runs]]
+    sim3: Mapping[str, Mapping[str, Runs]]
+    table5: Mapping[str, np.ndarray]
+    sim5: Mapping[float, Mapping[str, Runs]]
+    monte_carlo: MonteCarlo
+    grid: Mapping[str, np.ndarray]
+    crosschecks: list[CrossCheck]
+    claims: list[Claim]
+    timings: Mapping[str, float]
+
+    def best_index(self, kind: str) -> int:
+        """Return the position of kind's best seed in its list of tunings."""
+        return next(i for i, t in enumerate(self.tunings[kind]) if t is self.best[kind])
+
+
+def judge(sim1, sim2, sim3, table5, sim5, settings: StudySettings) -> list[Claim]:
+    """Return the verdict of every claim, in the paper's order.
+
+    Parameters are the fields of :class:`StudyResults` of the same names.
+    """
+    def per_reading(runs, pick):
+        return {r: {k: pick(runs[r][k]) for k in ("t1", "it2")} for r in runs}
+
+    def first(name):
+        return lambda runs: runs.metric(name)[0]
+
+    preset_mrse = per_reading(sim1, lambda runs: float(runs.mrse[0]))
+    amplitudes = settings.table5_amplitudes_v
+    delays = settings.delays_s
+
+    def across_delays(pick):
+        return {k: np.stack([pick(sim5[d][k]) for d in delays], axis=1) for k in ("t1", "it2")}
+
+    return [
+        rules.judge_sim1_it2_better(preset_mrse),
+        rules.judge_sim1_shape(per_reading(sim1, first("overshoot")),
+                               per_reading(sim1, first("steady_state_error"))),
+        rules.judge_sim2_error_size(per_reading(sim2, first("max_abs_error"))),
+        rules.judge_sim2_voltages(per_reading(sim2, first("peak_voltage")),
+                                  per_reading(sim2, first("voltage_sign_changes")),
+                                  PAPER_PLANT.voltage_limit),
+        rules.judge_pso_improves(preset_mrse, {k: sim3["setpoint"][k].mrse
+                                               for k in ("t1", "it2")}),
+        rules.judge_pso_it2_below_t1(sim3["setpoint"]["t1"].mrse, sim3["setpoint"]["it2"].mrse),
+        rules.judge_tuned_tracking_size({k: sim3["tracking"][k].metric("max_abs_error")
+                                         for k in ("t1", "it2")}),
+        rules.judge_table5_order(amplitudes, table5["t1"], table5["it2"]),
+        rules.judge_gap_growth(amplitudes, table5["t1"], table5["it2"]),
+        rules.judge_degradation(amplitudes, table5["t1"], table5["it2"]),
+        # np.max and np.sum keep a failed run's NaN, which the comparison reads as worst.
+        rules.judge_delay(delays,
+                          across_delays(lambda runs: np.max(runs.metric("overshoot"), axis=-1)),
+                          across_delays(lambda runs: np.sum(runs.metric("oscillation"),
+                                                            axis=-1))),
+    ]
+
+
+def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
+              progress: Progress | None = None) -> StudyResults:
+    """Run the whole study; return its results (files: only the tunings cache).
+
+    Parameters
+    ----------
+    settings : StudySettings
+        What to run (:func:`~flexjoint_mj.reproduce.settings.full_settings` or
+        :func:`~flexjoint_mj.reproduce.settings.quick_settings`).
+    out_dir : pathlib.Path
+        Output folder; a full run keeps its tunings in ``out_dir / "tunings"``.
+    progress : Progress, optional
+        Progress receiver (default: silent).
+
+    Returns
+    -------
+    StudyResults
+
+    Raises
+    ------
+    TuningInterrupted
+        When a stop was requested during a tuning (the checkpoint is kept).
+    ValueError
+        On a cache made with other settings, or missing shipped files (``--quick``).
+    """
+    progress = Progress() if progress is None else progress
+    threads = settings.threads
+    timings: dict[str, float] = {}
+    clock = {"name": None, "start": 0.0}
+
+    def stage(name: str) -> None:
+        now = time.perf_counter()
+        if clock["name"] is not None:
+            timings[clock["name"]] = now - clock["start"]
+        clock["name"], clock["start"] = name, now
+        if name is not None:
+            progress.stage(name, STAGES.index(name) + 1, len(STAGES))
+
+    stage("tuning")
+    if settings.quick:
+        tunings = shipped_tunings()
+    else:
+        tunings = tune_all(
+            settings.tuning, out_dir / "tunings", threads=threads,
+            on_start=lambda kind, seed, how: progress.tuning(
+                kind.name, seed, how, settings.tuning.iterations),
+            on_iteration=progress.iteration, should_stop=progress.stop_requested)
+    best = {name: best_tuning(items) for name, items in tunings.items()}
+    keep = {name: items.index(best[name]) for name, items in tunings.items()}
+
+    stage("simulation 1")
+    sim1 = experiments.preset_runs("setpoint", settings.readings, threads=threads)
+    stage("simulation 2")
+    sim2 = experiments.preset_runs("tracking", settings.readings, threads=threads)
+    stage("simulation 3")
+    sim3 = {name: experiments.tuned_runs(tunings, name, keep=keep, threads=threads)
+            for name in TRACKED_SCENARIOS}
+    stage("table 5")
+    table5 = experiments.table5(tunings, settings.table5_amplitudes_v, threads=threads)
+    stage("simulation 5")
+    sim5 = experiments.delay_runs(tunings, settings.delays_s, keep=keep, threads=threads)
+    robustness = settings.robustness
+    stage("monte carlo")
+    sample = experiments.monte_carlo(best, robustness.draws, robustness.spread,
+                                     robustness.seed, threads=threads)
+    stage("grid")
+    grid = experiments.disturbance_delay_grid(best, robustness.amplitudes_v,
+                                              robustness.delays_s, threads=threads)
+    stage("mujoco check")
+    checks = experiments.mujoco_crosscheck(best, sample, robustness.mujoco_checks)
+    stage("claims")
+    verdicts = judge(sim1, sim2, sim3, table5, sim5, settings)
+    stage(None)
+    return StudyResults(settings=settings, tunings=tunings, best=best, sim1=sim1, sim2=sim2,
+                        sim3=sim3, table5=table5, sim5=sim5, monte_carlo=sample, grid=grid,
+                        crosschecks=checks, claims=verdicts, timings=timings)
+
+
+def kinds_in(results: StudyResults) -> tuple[str, ...]:
+    """Return the study kinds present in the results, in the study's order."""
+    return tuple(k.name for k in STUDY_KINDS if k.name in results.tunings)

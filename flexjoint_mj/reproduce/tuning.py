@@ -1,0 +1,312 @@
+"""Tunings of the study: every kind, every seed, cached so that no finished swarm runs twice.
+
+:func:`tune_all` runs the paper's swarm (:func:`flexjoint_mj.twin.tuning.tune_controller`)
+for each kind of :data:`~flexjoint_mj.reproduce.settings.STUDY_KINDS` and each seed,
+with the same budget for every kind. Each finished tuning is a parameter file in the
+cache folder, ``<kind>-seed<N>.json`` (loadable by ``simulate --params``), whose
+``"meta"`` records the settings, the best cost and the convergence history; an
+unfinished one leaves its PSO checkpoint ``<kind>-seed<N>.pso.npz`` (with the
+settings beside it, ``.pso.json``), from which the next run resumes, ending bit for
+bit where an uninterrupted run ends. A cached file or checkpoint made with other
+settings is refused, never silently mixed in.
+
+:func:`shipped_tunings` reads the shipped files of ``flexjoint_mj/data/tuned/`` as
+one "seed" per kind (``--quick``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import math
+import pathlib
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+from flexjoint_mj import __version__
+from flexjoint_mj.controllers import TUNED_DIR, load_controller, save_controller
+from flexjoint_mj.reproduce.settings import STUDY_KINDS, StudyKind, TuningSettings
+from flexjoint_mj.scenarios import get_scenario
+
+__all__ = ["Tuning", "TuningInterrupted", "tune_all", "shipped_tunings", "load_tuning",
+           "cache_paths", "best_tuning", "ship_meta"]
+
+COMMAND = "python -m flexjoint_mj.reproduce"
+
+
+class TuningInterrupted(Exception):
+    """A stop request (Ctrl-C) ended a tuning after a finished iteration; caches are intact.
+
+    Attributes
+    ----------
+    kind, seed : the tuning that stopped.
+    iteration : the last finished iteration (kept in the checkpoint).
+    checkpoint : its path.
+    """
+
+    def __init__(self, kind: str, seed: int, iteration: int, checkpoint: pathlib.Path):
+        super().__init__(f"tuning {kind} seed {seed} stopped after iteration {iteration}; "
+                         f"{checkpoint} keeps it: run the same command again to resume")
+        self.kind, self.seed, self.iteration, self.checkpoint = kind, seed, iteration, checkpoint
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Tuning:
+    """One tuned controller of the study.
+
+    Attributes
+    ----------
+    kind : StudyKind
+        Which kind.
+    seed : int or None
+        PSO seed (None for a shipped file without one).
+    controller : FuzzyController or PDController
+        The tuned controller.
+    cost : float
+        The swarm's best cost, the twin's set-point MRSE, rad.
+    history : ndarray
+        Best cost after each iteration, rad (empty when unknown).
+    evaluations : int
+        Closed-loop runs the swarm spent.
+    wall_s : float
+        Seconds the swarm took when it ran (NaN when unknown).
+    source : str
+        ``"tuned"`` (this run), ``"cache"`` or ``"shipped"``.
+    path : pathlib.Path
+        The parameter file.
+    """
+
+    kind: StudyKind
+    seed: int | None
+    controller: Any
+    cost: float
+    history: np.ndarray
+    evaluations: int
+    wall_s: float
+    source: str
+    path: pathlib.Path
+
+    def __post_init__(self) -> None:
+        history = np.array(self.history, dtype=float)
+        history.setflags(write=False)
+        object.__setattr__(self, "history", history)
+
+
+def cache_paths(folder: pathlib.Path, kind: StudyKind, seed: int) -> dict[str, pathlib.Path]:
+    """Return the paths of one tuning's files in the cache folder.
+
+    Returns
+    -------
+    dict
+        ``"result"`` (parameter file), ``"checkpoint"`` (PSO state) and ``"settings"``
+        (what the checkpoint was started with).
+    """
+    stem = f"{kind.name}-seed{seed}"
+    return {"result": folder / f"{stem}.json", "checkpoint": folder / f"{stem}.pso.npz",
+            "settings": folder / f"{stem}.pso.json"}
+
+
+def _identity(kind: StudyKind, seed: int, settings: TuningSettings) -> dict[str, Any]:
+    """What a cached tuning must match to be reused."""
+    from flexjoint_mj.search_space import search_space
+
+    scenario = get_scenario(settings.scenario)
+    # The box too: a cached tuning from another search space is another experiment.
+    space = search_space(kind.controller)
+    return {"kind": kind.name, "controller": kind.controller,
+            "gravity_compensation": kind.gravity_compensation, "seed": seed,
+            "scenario": scenario.name, "duration_s": scenario.duration_s,
+            "particles": settings.particles, "iterations": settings.iterations,
+            "c1": settings.c1, "c2": settings.c2,
+            "search_space": {"lower": space.lower.tolist(), "upper": space.upper.tolist(),
+                             "names": list(space.names),
+                             "ranges": {k: list(v) for k, v in dataclasses.asdict(space).items()
+                                        if k.endswith("_range")}}}
+
+
+def _read_json(path: pathlib.Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ValueError(f"{path}: cannot read it as JSON ({error}); remove it to redo "
+                         "that tuning") from None
+
+
+def _number(value: Any) -> float:
+    return float(value) if isinstance(value, (int, float)) else math.nan
+
+
+def load_tuning(path: pathlib.Path, kind: StudyKind, *, source: str,
+                expected: dict[str, Any] | None = None) -> Tuning:
+    """Return the tuning stored in a parameter file with the study's ``"meta"``.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        A file written by :func:`tune_all` (or a shipped one).
+    kind : StudyKind
+        The kind it must hold.
+    source : str
+        ``"cache"`` or ``"shipped"``.
+    expected : dict, optional
+        Settings the file's ``meta["settings"]`` must equal (cache reuse).
+
+    Raises
+    ------
+    ValueError
+        If the file cannot be read, holds another kind, or was made with other settings.
+    """
+    controller = load_controller(path)
+    meta = _read_json(path).get("meta", {})
+    if controller.kind != kind.controller or (
+            kind.controller == "pd"
+            and controller.gravity_compensation != kind.gravity_compensation):
+        raise ValueError(f"{path}: holds a {controller.kind} controller, not the study's "
+                         f"{kind.name}; remove it")
+    if expected is not None:
+        saved = meta.get("settings") if isinstance(meta, dict) else None
+        if saved != expected:
+            differing = sorted(k for k in expected if not isinstance(saved, dict)
+                               or saved.get(k) != expected[k])
+            raise ValueError(f"{path}: was tuned with other settings ({', '.join(differing)} "
+                             "differ); remove it, or choose another --out folder")
+    seed = meta.get("seed")
+    return Tuning(kind=kind, seed=seed if isinstance(seed, int) else None,
+                  controller=controller, cost=_number(meta.get("best_cost")),
+                  history=[_number(v) for v in meta.get("history", [])],
+                  evaluations=int(meta.get("evaluations", 0) or 0),
+                  wall_s=_number(meta.get("wall_s")), source=source, path=path)
+
+
+def _checkpoint_ready(paths: dict[str, pathlib.Path], identity: dict[str, Any]) -> None:
+    """Refuse a checkpoint of other settings; record the settings of a new one."""
+    if paths["checkpoint"].exists():
+        saved = _read_json(paths["settings"]) if paths["settings"].exists() else None
+        if saved != identity:
+            raise ValueError(f"{paths['checkpoint']}: was started with other settings (or "
+                             "without its .pso.json); remove both to start that tuning afresh")
+        return
+    paths["settings"].write_text(json.dumps(identity, indent=2) + "\n", encoding="utf-8")
+
+
+def ship_meta(tuning: Tuning, *, seeds: int) -> dict[str, Any]:
+    """Return the ``"meta"`` of a shipped file: the best seed of ``seeds`` for its kind."""
+    return {"command": f"{COMMAND} --seeds {seeds}", "study_kind": tuning.kind.name,
+            "seed": tuning.seed, "best_of_seeds": seeds, "best_cost": tuning.cost,
+            "cost": "set-point MRSE on the twin, rad (eq. 22)",
+            "history": tuning.history.tolist(), "evaluations": tuning.evaluations,
+            "version": __version__,
+            "date": datetime.date.today().isoformat()}
+
+
+def tune_all(settings: TuningSettings, folder: pathlib.Path, *, threads: int | None = None,
+             kinds: tuple[StudyKind, ...] = STUDY_KINDS,
+             on_start: Callable[[StudyKind, int, str], None] | None = None,
+             on_iteration: Callable[[Any], None] | None = None,
+             should_stop: Callable[[], bool] | None = None) -> dict[str, list[Tuning]]:
+    """Tune every kind for every seed, reusing finished tunings; return them by kind.
+
+    Seeds run in the outer loop, so an interrupted study has tuned every kind about
+    equally far.
+
+    Parameters
+    ----------
+    settings : TuningSettings
+        Swarm, seeds and cost scenario (the same for every kind).
+    folder : pathlib.Path
+        The cache folder (created).
+    threads : int, optional
+        Twin worker threads.
+    kinds : tuple of StudyKind
+        Kinds to tune (default all of the study's).
+    on_start : callable, optional
+        ``on_start(kind, seed, how)`` before each tuning, ``how`` being ``"cache"``,
+        ``"resume"`` or ``"new"``.
+    on_iteration : callable, optional
+        Receives each :class:`flexjoint_mj.pso.PSOIteration`.
+    should_stop : callable, optional
+        Polled after every iteration; True stops the swarm there (its checkpoint is
+        kept) and raises :class:`TuningInterrupted`.
+
+    Returns
+    -------
+    dict of str to list of Tuning
+        Kind name to its tunings in seed order.
+    """
+    from flexjoint_mj.twin.tuning import tune_controller
+
+    folder.mkdir(parents=True, exist_ok=True)
+    scenario = get_scenario(settings.scenario)
+    tunings: dict[str, list[Tuning]] = {kind.name: [] for kind in kinds}
+    for seed in range(settings.seeds):
+        for kind in kinds:
+            paths = cache_paths(folder, kind, seed)
+            identity = _identity(kind, seed, settings)
+            if paths["result"].exists():
+                if on_start is not None:
+                    on_start(kind, seed, "cache")
+                tunings[kind.name].append(load_tuning(paths["result"], kind, source="cache",
+                                                      expected=identity))
+                continue
+            _checkpoint_ready(paths, identity)
+            if on_start is not None:
+                on_start(kind, seed, "resume" if paths["checkpoint"].exists() else "new")
+
+            def callback(record) -> bool:
+                if on_iteration is not None:
+                    on_iteration(record)
+                return bool(should_stop is not None and should_stop())
+
+            start = time.perf_counter()
+            outcome = tune_controller(
+                kind.controller, scenario, particles=settings.particles,
+                iterations=settings.iterations, seed=seed, c1=settings.c1, c2=settings.c2,
+                gravity_compensation=kind.gravity_compensation, threads=threads,
+                checkpoint=paths["checkpoint"], callback=callback)
+            wall_s = time.perf_counter() - start
+            if outcome.pso.stopped_early:
+                raise TuningInterrupted(kind.name, seed, outcome.pso.iterations,
+                                        paths["checkpoint"])
+            meta = {"command": COMMAND, "study_kind": kind.name, "seed": seed,
+                    "settings": identity, "best_cost": float(outcome.pso.fun),
+                    "history": [float(v) for v in outcome.pso.history],
+                    "evaluations": outcome.pso.evaluations, "wall_s": wall_s,
+                    "version": __version__,
+                    "date": datetime.datetime.now().isoformat(timespec="seconds")}
+            save_controller(outcome.controller, paths["result"], meta=meta)
+            tunings[kind.name].append(Tuning(
+                kind=kind, seed=seed, controller=outcome.controller,
+                cost=float(outcome.pso.fun), history=outcome.pso.history,
+                evaluations=outcome.pso.evaluations, wall_s=wall_s, source="tuned",
+                path=paths["result"]))
+    return tunings
+
+
+def shipped_tunings(kinds: tuple[StudyKind, ...] = STUDY_KINDS,
+                    folder: pathlib.Path = TUNED_DIR) -> dict[str, list[Tuning]]:
+    """Return the shipped tuned file of every kind as a one-seed study (``--quick``).
+
+    Raises
+    ------
+    ValueError
+        If a kind has no shipped file (run the full study first) or it is unreadable.
+    """
+    result = {}
+    for kind in kinds:
+        path = folder / f"{kind.name}.json"
+        if not path.is_file():
+            raise ValueError(f"no shipped tuning {path.name} in {folder}: --quick needs the "
+                             "files of a full run (python -m flexjoint_mj.reproduce)")
+        result[kind.name] = [load_tuning(path, kind, source="shipped")]
+    return result
+
+
+def best_tuning(tunings: list[Tuning]) -> Tuning:
+    """Return the tuning with the lowest swarm cost (the first of equals)."""
+    if not tunings:
+        raise ValueError("no tunings to choose from")
+    costs = [t.cost if math.isfinite(t.cost) else math.inf for t in tunings]
+    return tunings[int(np.argmin(costs))]
