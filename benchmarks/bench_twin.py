@@ -152,9 +152,10 @@ def main() -> None:
             ms = twin_ms[("it2", "km", label, count)]
             print(f"  IT2 km, {label} controllers, {count} thread(s): "
                   f"{pyit2fls_s / (ms * 1e-3):8.0f}x")
-    full = twin_ms[("it2", "km", "random", threads)] * 1e-3 * 150 * 100
-    print(f"\npaper-size IT2 swarm (150 x 100 runs) on the twin alone, at {threads} threads: "
-          f"about {full:.0f} s")
+    # tune evaluates IT2 with the exact reducer (flexjoint_mj.twin.tuning.swarm_reducer).
+    full = twin_ms[("it2", "exact", "random", threads)] * 1e-3 * 150 * 100
+    print(f"\npaper-size IT2 swarm (150 x 100 runs, exact reducer as tune uses) on the twin "
+          f"alone, at {threads} threads: about {full:.0f} s")
 
 
 if __name__ == "__main__":
