@@ -58,6 +58,23 @@ def test_same_seed_same_tuning_bit_for_bit():
     assert not np.array_equal(first.point, other.point)
 
 
+@pytest.mark.parametrize("kind", ["t1", "it2", "pd"])
+def test_bounded_runs_move_the_swarm_exactly_as_full_runs(kind):
+    """Capping each particle's run at its personal best changes nothing the swarm sees."""
+    scenario = with_duration(get_scenario("setpoint"), 1.0)
+    settings = dict(particles=10, iterations=6, seed=7, gravity_compensation=(kind == "pd"))
+    seen = {True: [], False: []}
+    results = {bounded: tune_controller(kind, scenario, bounded=bounded,
+                                        callback=lambda r, b=bounded: seen[b].append(r),
+                                        **settings)
+               for bounded in (True, False)}
+    assert np.array_equal(results[True].point, results[False].point)
+    assert np.array_equal(results[True].pso.history, results[False].pso.history)
+    assert [r.best_cost for r in seen[True]] == [r.best_cost for r in seen[False]]
+    # The caps did act: some iteration's costs were lower bounds of cut runs.
+    assert any(b.mean_cost < f.mean_cost for b, f in zip(seen[True], seen[False]))
+
+
 def test_objective_is_the_twin_mrse_of_the_decoded_points():
     scenario = with_duration(get_scenario("setpoint"), 0.5)
     space = search_space("t1")

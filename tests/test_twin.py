@@ -382,6 +382,31 @@ def test_results_feed_the_shared_metrics_and_trajectories():
             np.testing.assert_allclose(mine[name], value, rtol=1e-6, atol=1e-9, err_msg=name)
 
 
+def test_mrse_caps_stop_only_runs_that_exceed_them():
+    scenario = with_duration(get_scenario("setpoint"), 2.0)
+    vectors = _sane_batch("t1", 6, seed=4)
+    batch = ControllerBatch("t1", vectors)
+    full = simulate_batch(batch, scenario)
+    caps = full.mrse * np.array([0.5, 0.999, 1.0, 1.001, 2.0, np.inf])
+    capped = simulate_batch(batch, scenario, mrse_caps=caps, record=True)
+    assert capped.capped.tolist() == [True, True, False, False, False, False]
+    # A capped run reports a lower bound above its cap; the others are untouched.
+    assert np.all(capped.mrse[:2] > caps[:2]) and np.all(capped.mrse[:2] <= full.mrse[:2])
+    assert np.array_equal(capped.mrse[2:], full.mrse[2:])
+    assert not np.any(capped.failed)
+    stop = int(np.argmax(np.isnan(capped.state[0, :, 0])))
+    assert 0 < stop < 2001 and np.all(np.isnan(capped.state[0, stop:]))
+    with pytest.raises(ValueError, match="cap"):
+        capped.trajectory(0)
+    capped.trajectory(3)
+    with pytest.raises(ValueError, match="compiled back end"):
+        simulate_batch(batch, scenario, mrse_caps=caps, backend="numpy")
+    with pytest.raises(ValueError, match="NaN"):
+        simulate_batch(batch, scenario, mrse_caps=np.full(6, np.nan))
+    with pytest.raises(ValueError, match="broadcast"):
+        simulate_batch(batch, scenario, mrse_caps=np.ones(4))
+
+
 @pytest.mark.parametrize("kwargs, match", [
     ({"controllers": "t1"}, "ControllerBatch"),
     ({"scenario": "setpoint"}, "Scenario"),

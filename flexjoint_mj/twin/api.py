@@ -39,6 +39,9 @@ class BatchResult:
         divergence bound.
     failure_time_s : ndarray, shape S
         Sample time of the first failed state, s; NaN for runs that did not fail.
+    capped : ndarray of bool, shape S
+        The run stopped because its MRSE was certain to exceed its ``mrse_caps``
+        entry; its ``mrse`` is then a lower bound, strictly above the cap.
     time_s : ndarray, shape (N + 1,)
         Sample times, s.
     q_ref, dq_ref : ndarray, shape (N + 1, 2)
@@ -59,6 +62,7 @@ class BatchResult:
     mrse: np.ndarray
     failed: np.ndarray
     failure_time_s: np.ndarray
+    capped: np.ndarray
     time_s: np.ndarray
     q_ref: np.ndarray
     dq_ref: np.ndarray
@@ -114,6 +118,11 @@ class BatchResult:
                 f"index {index!r} does not select one run of a batch of shape "
                 f"{self.mrse.shape}"
             )
+        if bool(self.capped[index]):
+            raise ValueError(
+                f"run {index!r} was stopped at its MRSE cap; run it without mrse_caps to "
+                "record it whole"
+            )
         delay = self.meta["delay_steps"]
         rows = np.maximum(np.arange(state.shape[0]) - delay, 0)
         measured = state[rows][:, [0, 1, 4, 5]]
@@ -139,7 +148,7 @@ def simulate_batch(controllers: ControllerBatch, scenario: Scenario, *, disturba
                    record: bool = False, threads: int | None = None,
                    timestep_s: float = DEFAULT_TIMESTEP_S,
                    divergence_bound: float = DIVERGENCE_NORM,
-                   backend: str = "compiled") -> BatchResult:
+                   mrse_caps=None, backend: str = "compiled") -> BatchResult:
     """Run B independent closed loops of controller and analytic plant; return their outcome.
 
     Each run is the closed loop of :func:`flexjoint_mj.closed_loop.run` with an
@@ -173,6 +182,14 @@ def simulate_batch(controllers: ControllerBatch, scenario: Scenario, *, disturba
     divergence_bound : float
         A state whose Euclidean norm exceeds this has diverged (default that of
         :mod:`flexjoint_mj.closed_loop`).
+    mrse_caps : array_like, optional
+        Compiled back end only: per run (broadcast to the controllers' shape S), an
+        MRSE in rad above which the exact value is not needed. The running sum of
+        eq. (22) only grows, so once it passes ``cap·(N + 1)·(1 + 1e-12)`` the run
+        stops, is flagged ``capped`` and reports the lower bound reached, which is
+        above the cap; ``inf`` never caps. A swarm passes each particle's personal
+        best: a capped particle could not have improved it, so the swarm moves
+        exactly as with full runs, for a fraction of the work.
     backend : {"compiled", "numpy"}
         The numba kernels, or the readable numpy path they are tested against.
 
@@ -189,20 +206,50 @@ def simulate_batch(controllers: ControllerBatch, scenario: Scenario, *, disturba
         raise ValueError(f"backend = {backend!r}: use one of {', '.join(BACKENDS)}")
     problem = prepare(controllers, scenario, disturbance=disturbance, delay_s=delay_s,
                       params=params, timestep_s=timestep_s, divergence_bound=divergence_bound)
+    sum_caps = _sum_caps(mrse_caps, problem)
     if backend == "compiled":
         with _thread_count(threads):
-            records = _run_compiled(problem, bool(record))
+            records = _run_compiled(problem, bool(record), sum_caps)
     else:
+        if mrse_caps is not None:
+            raise ValueError(
+                "mrse_caps is a speed option of the compiled back end; the numpy reference "
+                "always runs every loop to the end"
+            )
         _thread_count_value(threads)
         records = run_reference(problem)
     return _result(problem, records, bool(record), backend)
 
 
-def _run_compiled(problem: Problem, record: bool) -> dict[str, np.ndarray]:
+# Margin on a cap so that rounding of the final division cannot turn a capped run
+# into one whose full MRSE would have been at or below the cap.
+_CAP_MARGIN = 1e-12
+
+
+def _sum_caps(mrse_caps, problem: Problem) -> np.ndarray:
+    runs = problem.runs
+    if mrse_caps is None:
+        return np.full(runs, np.inf)
+    caps = np.asarray(mrse_caps, dtype=float)
+    try:
+        caps = np.broadcast_to(caps, problem.controllers.shape).reshape(runs)
+    except ValueError:
+        raise ValueError(
+            f"mrse_caps has shape {caps.shape}: it must broadcast to the controllers' "
+            f"shape {problem.controllers.shape}"
+        ) from None
+    if np.any(np.isnan(caps)) or np.any(caps < 0.0):
+        raise ValueError("mrse_caps must be >= 0 rad or inf (no cap), never NaN")
+    return np.ascontiguousarray(caps * ((problem.steps + 1) * (1.0 + _CAP_MARGIN)))
+
+
+def _run_compiled(problem: Problem, record: bool, sum_caps: np.ndarray
+                  ) -> dict[str, np.ndarray]:
     runs, samples = problem.runs, problem.steps + 1
     batch = problem.controllers
     mrse = np.empty(runs)
     failed_at = np.empty(runs, dtype=np.int64)
+    capped_at = np.empty(runs, dtype=np.int64)
     shape = (runs, samples) if record else (0, 0)
     state = np.empty(shape + (10,))
     voltage = np.empty(shape + (2,))
@@ -213,9 +260,9 @@ def _run_compiled(problem: Problem, record: bool) -> dict[str, np.ndarray]:
         problem.disturbance_v, problem.feedforward_v, problem.delay_steps, problem.substeps,
         problem.timestep_s, batch.voltage_limit, problem.divergence_bound,
         np.ascontiguousarray(batch.rules.antecedent_array),
-        np.ascontiguousarray(batch.rules.consequent_array),
-        record, mrse, failed_at, state, voltage, control)
-    records = {"mrse": mrse, "failed_at": failed_at}
+        np.ascontiguousarray(batch.rules.consequent_array), sum_caps,
+        record, mrse, failed_at, capped_at, state, voltage, control)
+    records = {"mrse": mrse, "failed_at": failed_at, "capped_at": capped_at}
     if record:
         records.update(state=state, voltage=voltage, controller_voltage=control)
     return records
@@ -249,9 +296,11 @@ def _result(problem: Problem, records: dict[str, np.ndarray], record: bool,
         "divergence_bound": problem.divergence_bound,
         "plant": "AnalyticPlant (twin)",
     }
+    capped = records.get("capped_at", np.full(problem.runs, -1)) >= 0
     return BatchResult(
         mrse=records["mrse"].reshape(shape), failed=failed.reshape(shape),
-        failure_time_s=failure_time.reshape(shape), time_s=problem.time_s.copy(),
+        failure_time_s=failure_time.reshape(shape), capped=capped.reshape(shape),
+        time_s=problem.time_s.copy(),
         q_ref=problem.q_ref.copy(), dq_ref=problem.dq_ref.copy(), scenario=problem.scenario.name,
         meta=meta, **series)
 

@@ -14,7 +14,9 @@ One run follows :func:`flexjoint_mj.closed_loop.run` step by step. With
 5. ``u`` is held over the control period: ``substeps`` RK4 steps of ``dt``;
 6. a non-finite state, or one whose Euclidean norm exceeds ``bound`` (as
    :data:`flexjoint_mj.closed_loop.DIVERGENCE_NORM`), stops the run: its MRSE is
-   +inf and the sample of failure is reported.
+   +inf and the sample of failure is reported;
+7. optionally, a run also stops as soon as its running MRSE sum passes a cap (see
+   :func:`flexjoint_mj.twin.simulate_batch`'s ``mrse_caps``).
 
 Per-joint control laws (``kind``): T1 or IT2 fuzzy (eq. 31, 23: ``x = clip([k1·z1,
 k2·z2], -1, 1)``, ``u = k0·y``, the inference by the kernels of
@@ -59,9 +61,22 @@ def _joint_voltage(kind, method, row, z1, z2, u_ff, limit, antecedents, conseque
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
+def _blank(b, first_state, first_voltage, rec_state, rec_voltage, rec_control):
+    """NaN the records of run b from the given samples on (a run stopped early)."""
+    for j in range(first_state, rec_state.shape[1]):
+        for i in range(N_STATE):
+            rec_state[b, j, i] = math.nan
+    for j in range(first_voltage, rec_voltage.shape[1]):
+        for i in range(2):
+            rec_voltage[b, j, i] = math.nan
+            rec_control[b, j, i] = math.nan
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _run_one(b, kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance, u_ff,
              delay_steps, substeps, dt, control_limit, bound, antecedents, consequents,
-             record, mrse, failed_at, rec_state, rec_voltage, rec_control):
+             sum_caps, record, mrse, failed_at, capped_at, rec_state, rec_voltage,
+             rec_control):
     steps = q_ref.shape[0] - 1
     per_joint = controllers.shape[1] // 2
     p = plant[b]
@@ -83,6 +98,14 @@ def _run_one(b, kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance
         if record:
             for i in range(N_STATE):
                 rec_state[b, k, i] = x[i]
+        if total > sum_caps[b]:
+            # The sum only grows: the MRSE is already certain to exceed the cap.
+            capped_at[b] = k
+            failed_at[b] = -1
+            mrse[b] = total / (steps + 1)
+            if record:
+                _blank(b, k + 1, k, rec_state, rec_voltage, rec_control)
+            return
         if k == steps:
             break
         slot = k % (delay_steps + 1)
@@ -111,23 +134,21 @@ def _run_one(b, kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance
         # As closed_loop.run: the Euclidean norm against the bound; NaN fails too.
         if not norm_sq < bound * bound:
             failed_at[b] = k + 1
+            capped_at[b] = -1
             mrse[b] = math.inf
             if record:
-                for j in range(k + 1, steps + 1):
-                    for i in range(N_STATE):
-                        rec_state[b, j, i] = math.nan
-                    for i in range(2):
-                        rec_voltage[b, j, i] = math.nan
-                        rec_control[b, j, i] = math.nan
+                _blank(b, k + 1, k + 1, rec_state, rec_voltage, rec_control)
             return
     failed_at[b] = -1
+    capped_at[b] = -1
     mrse[b] = total / (steps + 1)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
 def simulate_runs(kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance, u_ff,
                   delay_steps, substeps, dt, control_limit, bound, antecedents, consequents,
-                  record, mrse, failed_at, rec_state, rec_voltage, rec_control):
+                  sum_caps, record, mrse, failed_at, capped_at, rec_state, rec_voltage,
+                  rec_control):
     """Run the B closed loops, writing MRSE, failure steps and (optionally) the series.
 
     Parameters
@@ -163,12 +184,18 @@ def simulate_runs(kind, method, controllers, plant, x0, q_ref, dq_ref, disturban
         Rule antecedent set labels (fuzzy kinds).
     consequents : float64[R, 3]
         Rule coefficients ``(a1, a2, a0)`` (fuzzy kinds).
+    sum_caps : float64[B]
+        Per run, a cap on the running sum of ``sqrt(e1² + e2²)``: once the sum exceeds
+        it the run stops (``inf``: never).
     record : bool
         Whether to fill the ``rec_*`` arrays.
     mrse : float64[B]
         Receives the MRSE of each run (+inf on failure).
     failed_at : int64[B]
         Receives the sample index of the first failed state, -1 if none.
+    capped_at : int64[B]
+        Receives the sample at which the sum passed its cap, -1 if it did not; the
+        MRSE is then the lower bound ``sum / (N + 1)`` reached there.
     rec_state : float64[B, N + 1, 10]
         Receives the states (``(0, 0, 10)`` when not recording).
     rec_voltage, rec_control : float64[B, N + 1, 2]
@@ -177,7 +204,8 @@ def simulate_runs(kind, method, controllers, plant, x0, q_ref, dq_ref, disturban
     for b in prange(controllers.shape[0]):
         _run_one(b, kind, method, controllers, plant, x0, q_ref, dq_ref, disturbance, u_ff,
                  delay_steps, substeps, dt, control_limit, bound, antecedents, consequents,
-                 record, mrse, failed_at, rec_state, rec_voltage, rec_control)
+                 sum_caps, record, mrse, failed_at, capped_at, rec_state, rec_voltage,
+                 rec_control)
 
 
 # numba keys a cached kernel on its own source file only: a change in a module whose

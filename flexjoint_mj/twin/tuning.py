@@ -111,17 +111,28 @@ def make_objective(space: SearchSpace, scenario: Scenario, *, disturbance=None,
                    delay_s: float = 0.0, type_reduction: str = "km",
                    gravity_compensation: bool = False,
                    params: PlantParams | None = None,
-                   threads: int | None = None) -> Callable[[np.ndarray], np.ndarray]:
+                   threads: int | None = None,
+                   bounded: bool = False) -> Callable[[np.ndarray], np.ndarray]:
     """Return the swarm's cost: unit-box points ``(P, dims)`` to twin MRSEs ``(P,)``, rad.
 
-    Parameters are those of :func:`tune_controller`.
+    Parameters are those of :func:`tune_controller`; with ``bounded``, row ``i`` of
+    every call is taken to be the same particle (as :func:`flexjoint_mj.pso.minimize`
+    passes them) and its run is capped at the lowest cost row ``i`` has had (see
+    :func:`tune_controller`).
     """
+    best = {"costs": None}
+
     def objective(points: np.ndarray) -> np.ndarray:
         batch = ControllerBatch(space.kind, space.decode(points), type_reduction=type_reduction,
                                 gravity_compensation=gravity_compensation)
+        caps = best["costs"]
+        if not bounded or caps is None or caps.shape != (points.shape[0],):
+            caps = None
         result = simulate_batch(batch, scenario, disturbance=disturbance, delay_s=delay_s,
-                                params=params, threads=threads)
-        return result.mrse
+                                params=params, threads=threads, mrse_caps=caps)
+        costs = np.array(result.mrse)
+        best["costs"] = costs if caps is None else np.fmin(caps, costs)
+        return costs
 
     return objective
 
@@ -133,7 +144,7 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
                     gravity_compensation: bool = False, params: PlantParams | None = None,
                     space: SearchSpace | None = None, threads: int | None = None,
                     checkpoint: str | os.PathLike | None = None,
-                    callback: Callable | None = None) -> TuneResult:
+                    callback: Callable | None = None, bounded: bool = True) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin; return the best one.
 
     Parameters
@@ -167,6 +178,13 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
         PSO checkpoint, resumed when it exists (:func:`flexjoint_mj.pso.minimize`).
     callback : callable, optional
         Per-iteration callback of :func:`flexjoint_mj.pso.minimize`.
+    bounded : bool
+        Stop each particle's run as soon as its MRSE is certain to exceed the
+        particle's personal best (``mrse_caps`` of
+        :func:`~flexjoint_mj.twin.simulate_batch`). The swarm only compares a new cost
+        with that best, so it moves exactly as with full runs (a test checks it bit
+        for bit); the costs of such particles, as the callback's ``mean_cost`` sees
+        them, are then lower bounds. Off: every run to the end.
 
     Returns
     -------
@@ -179,7 +197,7 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
     objective = make_objective(space, scenario, disturbance=disturbance, delay_s=delay_s,
                                type_reduction=swarm_reducer(type_reduction),
                                gravity_compensation=gravity_compensation, params=params,
-                               threads=threads)
+                               threads=threads, bounded=bounded)
     result = minimize(objective, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
                       checkpoint=checkpoint)
