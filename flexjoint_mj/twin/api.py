@@ -323,8 +323,13 @@ def _thread_count(threads: Any) -> Iterator[None]:
     wanted = _thread_count_value(threads)
     previous = numba.get_num_threads()
     numba.set_num_threads(wanted)
+    # Runs differ in length (capped or diverged runs stop early, chattering ones iterate
+    # KM longer), so hand them to the threads one at a time rather than in one block per
+    # thread, numba's default (numba issue #2556).
+    previous_chunk = numba.set_parallel_chunksize(1)
     try:
         yield
     finally:
+        numba.set_parallel_chunksize(previous_chunk)
         numba.set_num_threads(previous)
 
