@@ -57,7 +57,8 @@ def main() -> None:
             per_run = 1e3 * report["wall_seconds"] / report["evaluations"]
             verdict = "within" if wall <= TARGET_S else "OVER"
             print(f"  {kind:<4} end to end {wall:7.1f} s ({verdict} {TARGET_S:g} s), swarm "
-                  f"{report['wall_seconds']:6.1f} s = {per_run:.2f} ms per closed loop; best "
+                  f"{report['wall_seconds']:6.1f} s = {per_run:.2f} ms per evaluation (runs "
+                  f"capped at their particle's best stop early); best "
                   f"MRSE {report['best_cost']:.6f} rad (twin), {check['mrse_mujoco']:.6f} "
                   f"(MuJoCo, gap {100 * check['relative_gap']:+.2g} %)")
 

@@ -3,6 +3,9 @@
 The command only parses, validates and writes; the work is
 :func:`flexjoint_mj.twin.tuning.tune_controller` (swarm of :mod:`flexjoint_mj.pso`
 over the box of :mod:`flexjoint_mj.search_space`, costs from the compiled twin).
+Each particle's run stops as soon as its MRSE is certain to exceed the particle's
+personal best (:func:`~flexjoint_mj.twin.tuning.tune_controller`, ``bounded``): the
+swarm moves exactly as with full runs, for about half the work.
 At the end the best controller runs once more, per step, on
 :class:`~flexjoint_mj.plant.MujocoPlant`, and both MRSEs are printed, so a gap
 between the twin and MuJoCo never goes unnoticed.
