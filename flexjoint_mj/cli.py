@@ -66,6 +66,13 @@ def run_command(body: Callable[[], int], prog: str) -> int:
         return fail(prog, str(error), EXIT_FAILURE)
     except KeyboardInterrupt:
         return fail(prog, "interrupted", EXIT_INTERRUPTED)
+    except BrokenPipeError:
+        # The reader went away (``| head``): stop quietly, as POSIX tools do, and keep
+        # Python from complaining again while it flushes stdout at exit.
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_FAILURE
 
 
 def add_loop_arguments(parser: argparse.ArgumentParser, *, default_scenario: str | None = None

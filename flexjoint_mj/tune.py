@@ -33,6 +33,7 @@ exactly where an uninterrupted run ends.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import json
 import math
 import pathlib
@@ -349,7 +350,16 @@ def _main(args) -> int:
 
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        save_controller(outcome.controller, args.out)
+        provenance = {
+            "produced_by": "python -m flexjoint_mj.tune",
+            "version": __version__,
+            "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "seed": settings.seed,
+            "settings": settings.to_dict(),
+            "best_cost_twin": _json_number(twin_mrse),
+            "mrse_mujoco": _json_number(mujoco),
+        }
+        save_controller(outcome.controller, args.out, meta=provenance)
         print(f"wrote {args.out}")
     if args.json is not None:
         payload = {

@@ -125,7 +125,7 @@ def test_cli_tunes_a_gravity_compensated_pd(tmp_path, capsys):
     assert main(["--controller", "pd", "--gravity-compensation", *SHORT, "--out", str(out)]) == 0
     data = json.loads(out.read_text())
     assert data["controller"] == "pd" and data["gravity_compensation"] is True
-    assert PDController.from_dict(data).gravity_compensation
+    assert load_controller(out).gravity_compensation  # any kind loads through one loader
 
 
 @pytest.mark.parametrize("argv", [

@@ -56,8 +56,16 @@ def register_controller_kind(kind: str, parse: Parser) -> None:
 
 
 def controller_kinds() -> tuple[str, ...]:
-    """Return the registered controller kinds."""
+    """Return the registered controller kinds (the package's own ones always included)."""
+    _register_builtin_kinds()
     return tuple(_PARSERS)
+
+
+def _register_builtin_kinds() -> None:
+    # The package's other kinds (the PD baseline) register in flexjoint_mj.controllers;
+    # importing it here makes a file of any built-in kind load whichever module the
+    # caller imported first. Imported lazily: it imports this module.
+    import flexjoint_mj.controllers  # noqa: F401
 
 
 def controller_from_dict(data: Any) -> Any:
@@ -78,6 +86,7 @@ def controller_from_dict(data: Any) -> Any:
         raise ParameterFileError(
             f"missing key 'controller' (one of {', '.join(map(repr, controller_kinds()))})"
         )
+    _register_builtin_kinds()
     kind = data["controller"]
     meta = data.get("meta", {})
     if not isinstance(meta, Mapping):
