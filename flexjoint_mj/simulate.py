@@ -22,8 +22,6 @@ import pathlib
 import sys
 from typing import Any, Sequence
 
-import numpy as np
-
 from flexjoint_mj import __version__
 from flexjoint_mj.cli import (
     CommandError,
@@ -55,7 +53,7 @@ class RunResult:
     metrics: Any
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> OneLineParser:
     """Return the argument parser of the ``simulate`` command."""
     from flexjoint_mj.controllers import controller_kinds
 

@@ -9,17 +9,16 @@ interrupted save never leaves a half-written file behind.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import io
 import json
-import os
 import pathlib
-import secrets
 import zipfile
-from typing import Any, Iterator
+from typing import Any
 
 import numpy as np
+
+from flexjoint_mj.atomic import atomic_write
 
 __all__ = ["Trajectory", "atomic_write", "load", "STATE_COLUMNS"]
 
@@ -29,55 +28,6 @@ STATE_COLUMNS = ("q1", "q2", "qm1", "qm2", "dq1", "dq2", "dqm1", "dqm2", "i1", "
 _FORMAT_VERSION = 1
 _ARRAY_FIELDS = ("time_s", "q_ref", "dq_ref", "state", "measured", "voltage",
                  "controller_voltage")
-
-
-@contextlib.contextmanager
-def atomic_write(path, mode: str = "wb") -> Iterator[Any]:
-    """Open a temporary file beside ``path`` that replaces ``path`` only when complete.
-
-    The file is written next to its destination, flushed to disk and then moved
-    over it with :func:`os.replace`, which is atomic on POSIX and Windows. If the
-    body raises (including ``KeyboardInterrupt``), the temporary file is removed
-    and any previous file at ``path`` is left as it was.
-
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    mode : str
-        ``"wb"`` (default) or ``"w"`` (text, UTF-8).
-
-    Yields
-    ------
-    file object
-        The open temporary file.
-
-    Raises
-    ------
-    ValueError
-        If the mode is neither ``"wb"`` nor ``"w"``, or the directory does not exist.
-    """
-    if mode not in ("wb", "w"):
-        raise ValueError(f"atomic_write mode = {mode!r}: use 'wb' or 'w'")
-    path = pathlib.Path(path)
-    if not path.parent.is_dir():
-        raise ValueError(
-            f"cannot write {str(path)!r}: directory {str(path.parent)!r} does not exist"
-        )
-    temporary = path.with_name(f".{path.name}.{secrets.token_hex(6)}.tmp")
-    # os.open with 0o666 lets the umask decide the permissions, as for a plain open().
-    descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
-    try:
-        encoding = None if mode == "wb" else "utf-8"
-        with os.fdopen(descriptor, mode, encoding=encoding) as handle:
-            yield handle
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
 
 
 def _frozen_array(name: str, value, shape_tail: tuple[int, ...], rows: int | None) -> np.ndarray:

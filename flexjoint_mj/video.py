@@ -16,12 +16,12 @@ from __future__ import annotations
 import dataclasses
 import os
 import pathlib
-import tempfile
 from typing import Sequence
 
 import numpy as np
 
 from flexjoint_mj import _gl
+from flexjoint_mj.atomic import atomic_path
 
 __all__ = [
     "VideoSettings",
@@ -230,29 +230,18 @@ def write_mp4(frames, path: str | os.PathLike, fps: float, *, crf: float = 28.0)
         raise ValueError(f"video path {str(path)!r} must end in .mp4")
     mediapy.set_ffmpeg(imageio_ffmpeg.get_ffmpeg_exe())
     path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temp_name = tempfile.mkstemp(
-        prefix=f".{path.stem}-", suffix=".mp4", dir=path.parent
-    )
-    os.close(handle)
+    iterator = iter(frames)
+    first = next(iterator, None)
+    if first is None:
+        raise ValueError("no frames to write")
     count = 0
-    try:
-        iterator = iter(frames)
-        first = next(iterator, None)
-        if first is None:
-            raise ValueError("no frames to write")
-        shape = first.shape[:2]
-        with mediapy.VideoWriter(temp_name, shape=shape, fps=fps, crf=crf) as writer:
+    with atomic_path(path) as temporary:
+        with mediapy.VideoWriter(temporary, shape=first.shape[:2], fps=fps, crf=crf) as writer:
             writer.add_image(first)
             count = 1
             for frame in iterator:
                 writer.add_image(frame)
                 count += 1
-        # mkstemp makes the file private (0600); a video is meant to be shared.
-        os.chmod(temp_name, 0o644)
-        os.replace(temp_name, path)
-    except BaseException:
-        pathlib.Path(temp_name).unlink(missing_ok=True)
-        raise
     return count
 
 

@@ -18,9 +18,9 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import tempfile
 from typing import Any, Callable, Mapping
 
+from flexjoint_mj.atomic import atomic_write_bytes
 from flexjoint_mj.fuzzy.controller import FuzzyController
 
 __all__ = [
@@ -167,30 +167,6 @@ def save_controller(controller: Any, path: str | os.PathLike[str], *,
         data["meta"] = dict(meta)
     text = json.dumps(data, indent=2, allow_nan=False) + "\n"
     atomic_write_bytes(path, text.encode("utf-8"))
-
-
-def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory.
-
-    The temporary file is renamed over ``path`` (``os.replace``) only once it is
-    complete, so readers see the old file or the new one, never a partial one; on
-    any failure the temporary file is removed.
-    """
-    path = pathlib.Path(path)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.",
-                                         suffix=".tmp")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(data)
-        # mkstemp makes the file private (0600); a results file should be readable.
-        os.chmod(temporary, 0o644)
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
 
 
 for _kind in ("t1", "it2"):
