@@ -11,9 +11,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from flexjoint_mj.reproduce import claims
+from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.reproduce import claims, experiments, report
 from flexjoint_mj.reproduce.claims import NOT_REPRODUCED, PARTLY, REPRODUCED
+from flexjoint_mj.reproduce.cli import main as reproduce_main
+from flexjoint_mj.reproduce.settings import TuningSettings, study_kind
 from flexjoint_mj.reproduce.statistics import compare, summarise
+from flexjoint_mj.reproduce.tuning import TuningInterrupted, cache_paths, tune_all
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -249,3 +253,195 @@ def test_rules_refuse_malformed_input():
         claims.judge_sim1_it2_better({"table3": {"t1": 1.0, "it2": 0.9}})
     with pytest.raises(ValueError, match="verdict"):
         claims.Claim("k", "c", "s", "p", "o", "maybe", "r", {})
+
+
+# -- tunings cache ---------------------------------------------------------------------
+
+TINY = TuningSettings(seeds=1, particles=4, iterations=3)
+PD = (study_kind("pd"),)
+
+
+def test_a_finished_tuning_is_cached_and_reused(tmp_path):
+    events = []
+    first = tune_all(TINY, tmp_path, kinds=PD, on_start=lambda k, s, how: events.append(how))
+    again = tune_all(TINY, tmp_path, kinds=PD, on_start=lambda k, s, how: events.append(how))
+    assert events == ["new", "cache"]
+    one, two = first["pd"][0], again["pd"][0]
+    assert two.source == "cache" and two.seed == 0
+    # The file keeps the controller and the swarm's record exactly (JSON floats round-trip).
+    assert np.array_equal(one.controller.to_vector(), two.controller.to_vector())
+    assert two.cost == one.cost and np.array_equal(two.history, one.history)
+    assert two.evaluations == TINY.particles * TINY.iterations
+
+
+def test_a_cache_of_other_settings_is_refused(tmp_path):
+    tune_all(TINY, tmp_path, kinds=PD)
+    with pytest.raises(ValueError, match="other settings"):
+        tune_all(TuningSettings(seeds=1, particles=4, iterations=4), tmp_path, kinds=PD)
+
+
+def test_an_interrupted_tuning_resumes_to_the_uninterrupted_result(tmp_path):
+    whole = tune_all(TINY, tmp_path / "whole", kinds=PD)["pd"][0]
+    folder = tmp_path / "split"
+    with pytest.raises(TuningInterrupted) as stopped:
+        tune_all(TINY, folder, kinds=PD, should_stop=lambda: True)
+    assert stopped.value.iteration == 1
+    paths = cache_paths(folder, PD[0], 0)
+    assert paths["checkpoint"].exists() and not paths["result"].exists()
+    events = []
+    resumed = tune_all(TINY, folder, kinds=PD, on_start=lambda k, s, how: events.append(how))
+    assert events == ["resume"]
+    # pso.minimize resumes bit for bit, so the tuned gains and cost are identical.
+    assert np.array_equal(resumed["pd"][0].controller.to_vector(), whole.controller.to_vector())
+    assert resumed["pd"][0].cost == whole.cost
+
+
+# -- Monte-Carlo plants ----------------------------------------------------------------
+
+
+def test_drawn_plants_scale_m_k_r_km_and_kb_together():
+    factors, plants = experiments.draw_plants(50, 0.2, seed=7)
+    assert factors.shape == (50, 4, 2)
+    assert np.all((factors >= 0.8) & (factors <= 1.2))
+    for row, plant in zip(factors, plants):
+        for i, name in enumerate(experiments.PERTURBED_FIELDS):
+            # One multiplication of the nominal value: exact.
+            assert getattr(plant, name) == tuple(np.multiply(getattr(PAPER_PLANT, name), row[i]))
+        assert plant.Kb == tuple(np.multiply(PAPER_PLANT.Kb, row[3]))
+        assert plant.I == PAPER_PLANT.I and plant.L == PAPER_PLANT.L
+    again, _ = experiments.draw_plants(50, 0.2, seed=7)
+    assert np.array_equal(factors, again)  # same seed, same draws, bit for bit
+
+
+# -- command line ----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [
+    ["--seeds", "0"],
+    ["--seeds", "two"],
+    ["--quick", "--seeds", "2"],
+    ["--quick", "--no-videos"],
+    ["--threads", "0"],
+    ["--json", "results.txt"],
+    ["--out", "a-file.txt"],
+    ["--bogus"],
+])
+def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "a-file.txt").write_text("not a folder")
+    try:
+        status = reproduce_main(argv)
+    except SystemExit as exit_:  # argparse's own refusals exit inside parse_args
+        status = exit_.code
+    captured = capsys.readouterr()
+    assert status == 2
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("python -m flexjoint_mj.reproduce: error:")
+    assert not (tmp_path / "renders").exists()  # refused before anything is written
+
+
+# -- the quick run, end to end ----------------------------------------------------------
+
+
+# The paper's Figs. 8-18 counterparts and the study's own figures.
+FIGURES = (
+    "fig08-setpoint-table3.png", "fig08-setpoint-table3-inverse-k2.png",
+    "fig09-10-tracking-table3.png", "fig09-10-tracking-table3-inverse-k2.png",
+    "fig11-membership-it2.png", "fig12-membership-t1.png", "fig13-convergence.png",
+    "fig14-setpoint-tuned.png", "fig15-tracking-tuned.png", "fig16-sine-tuned.png",
+    "fig17-delay-0.2s.png", "fig18-delay-0.3s.png", "table5-disturbance.png",
+    "robustness-monte-carlo.png", "robustness-grid.png",
+)
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("quick")
+    process = subprocess.run(
+        [sys.executable, "-m", "flexjoint_mj.reproduce", "--quick", "--out", str(out / "report"),
+         "--json", str(out / "copy.json")],
+        capture_output=True, text=True, cwd=out, timeout=600)
+    assert process.returncode == 0, process.stderr
+    return out / "report", process
+
+
+def _png_is_drawn(path):
+    from PIL import Image
+
+    with Image.open(path) as image:
+        grey = image.convert("L")
+        low, high = grey.getextrema()
+        return image.format == "PNG" and min(image.size) >= 100 and high - low > 100
+
+
+@pytest.mark.slow
+def test_quick_run_writes_every_section_figure_and_claim(quick_run):
+    folder, process = quick_run
+    text = (folder / "report.md").read_text()
+    headings = [line[3:] for line in text.splitlines() if line.startswith("## ")]
+    assert headings == list(report.SECTIONS)
+    assert "Quick run" in text
+    results = json.loads((folder / "results.json").read_text())
+    assert json.loads((folder.parent / "copy.json").read_text()) == results
+    for key in ("meta", "tunings", "best_seed", "sim1", "sim2", "sim3", "table5", "sim5",
+                "fair_comparison", "robustness", "claims", "verdict_counts", "figures"):
+        assert key in results
+    assert results["meta"]["quick"] is True
+    keys = [claim["key"] for claim in results["claims"]]
+    assert len(keys) == 11 and len(set(keys)) == 11
+    table_rows = [line for line in text.splitlines()
+                  if line.startswith("| ") and "**" in line and any(
+                      f"**{v}**" in line for v in (REPRODUCED, PARTLY, NOT_REPRODUCED))]
+    assert len(table_rows) == 11
+    for claim in results["claims"]:
+        # One seed per kind: no seed statistics, so nothing is judged significant.
+        assert claim["verdict"] in (REPRODUCED, PARTLY, NOT_REPRODUCED)
+        if claim["key"] in ("pso_it2_below_t1", "table5_it2_below_t1", "sim5_delay"):
+            assert claim["verdict"] != REPRODUCED
+    assert sorted(f["file"] for f in results["figures"]) == sorted(FIGURES)
+    for figure in results["figures"]:
+        path = folder / figure["file"]
+        assert path.is_file() and f"]({figure['file']})" in text
+        assert _png_is_drawn(path), figure["file"]
+        assert path.stat().st_size <= 150_000, figure["file"]  # issue 6: small PNGs
+    for line in process.stdout.splitlines()[:11]:
+        assert line.strip().split("  ")[0] in (REPRODUCED, PARTLY, NOT_REPRODUCED)
+
+
+def _simulated_mrse(tmp_path, params_file, amplitude):
+    out = tmp_path / "simulate.json"
+    subprocess.run(
+        [sys.executable, "-m", "flexjoint_mj.simulate", "--params", str(params_file),
+         "--scenario", "setpoint", "--disturbance", f"{amplitude:g}", "--plant", "analytic",
+         "--json", str(out)], check=True, capture_output=True, cwd=tmp_path, timeout=300)
+    return json.loads(out.read_text())["mrse"]
+
+
+def _table5_cell(results, kind, amplitude):
+    table = results["table5"]
+    column = table["amplitudes_v"].index(amplitude)
+    return table[kind]["mrse"][results["best_index"][kind]][column]
+
+
+@pytest.mark.slow
+def test_a_quick_table5_cell_is_rederived_by_simulate(quick_run, tmp_path):
+    folder, _ = quick_run
+    results = json.loads((folder / "results.json").read_text())
+    shipped = ROOT / "flexjoint_mj" / "data" / "tuned" / "it2.json"
+    # The twin and the per-step analytic loop integrate the same RK4 with the same held
+    # voltages; they differ only by rounding (measured ~1e-12), far inside 1e-9.
+    assert _simulated_mrse(tmp_path, shipped, 2.0) == pytest.approx(
+        _table5_cell(results, "it2", 2.0), rel=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["it2", "pd-gravity"])
+def test_the_shipped_report_is_rederived_by_simulate(kind, tmp_path):
+    results = json.loads((ROOT / "renders" / "reproduction" / "results.json").read_text())
+    assert results["meta"]["quick"] is False
+    shipped = ROOT / "flexjoint_mj" / "data" / "tuned" / f"{kind}.json"
+    meta = json.loads(shipped.read_text())["meta"]
+    assert meta["seed"] == results["best_seed"][kind]  # the shipped file is the best seed
+    # Tolerance as above: rounding between two implementations of the same loop.
+    assert _simulated_mrse(tmp_path, shipped, 2.0) == pytest.approx(
+        _table5_cell(results, kind, 2.0), rel=1e-9)

@@ -124,6 +124,9 @@ class _Interrupts:
 
 
 def _progress(interrupts: _Interrupts):
+    """Return the stderr progress receiver of the study."""
+    # The class is built here, not at import, so that the study's modules (and numba)
+    # load only once the arguments have been checked: bad flags fail in a blink.
     from flexjoint_mj.reproduce.study import Progress
 
     terminal = sys.stderr.isatty()

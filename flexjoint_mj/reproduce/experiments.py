@@ -230,7 +230,7 @@ def delay_runs(tunings: Mapping[str, Sequence[Any]], delays_s: Sequence[float], 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class MonteCarlo:
-    """Plants with parameter error and each kind's set-point MRSE on them.
+    """Plants with parameter error and every tuned seed's set-point MRSE on them.
 
     Attributes
     ----------
@@ -238,16 +238,16 @@ class MonteCarlo:
         Scale factor of each of :data:`PERTURBED_FIELDS` per joint.
     plants : tuple of PlantParams
         The drawn plants.
-    mrse : dict of str to ndarray, shape (draws,)
-        Kind name to MRSE on each plant, rad (+inf for a failed run).
-    nominal : dict of str to float
-        Kind name to the MRSE on the paper's plant, rad.
+    mrse : dict of str to ndarray, shape (seeds, draws)
+        Kind name to each seed's MRSE on each plant, rad (+inf for a failed run).
+    nominal : dict of str to ndarray, shape (seeds,)
+        Kind name to each seed's MRSE on the paper's plant, rad.
     """
 
     factors: np.ndarray
     plants: tuple[PlantParams, ...]
     mrse: Mapping[str, np.ndarray]
-    nominal: Mapping[str, float]
+    nominal: Mapping[str, np.ndarray]
 
 
 def draw_plants(draws: int, spread: float, seed: int,
@@ -283,14 +283,14 @@ def draw_plants(draws: int, spread: float, seed: int,
     return factors, tuple(plants)
 
 
-def monte_carlo(best: Mapping[str, Any], draws: int, spread: float, seed: int, *,
+def monte_carlo(tunings: Mapping[str, Sequence[Any]], draws: int, spread: float, seed: int, *,
                 threads: int | None = None) -> MonteCarlo:
-    """Return each kind's best tuned controller on the same randomly perturbed plants.
+    """Return every tuned seed of every kind on the same randomly perturbed plants.
 
     Parameters
     ----------
-    best : mapping
-        Kind name to its best tuning (object with ``controller``).
+    tunings : mapping
+        Kind name to its tunings (objects with ``controller``), seed order.
     draws, spread, seed
         As :func:`draw_plants`.
     threads : int, optional
@@ -303,35 +303,38 @@ def monte_carlo(best: Mapping[str, Any], draws: int, spread: float, seed: int, *
     factors, plants = draw_plants(draws, spread, seed)
     scenario = get_scenario("setpoint")
     mrse, nominal = {}, {}
-    for name, tuning in best.items():
-        runs = run_controllers(name, [tuning.controller] * draws, scenario, params=plants,
-                               threads=threads)
-        mrse[name] = runs.mrse
-        nominal[name] = float(run_controllers(name, [tuning.controller], scenario,
-                                              threads=threads).mrse[0])
+    for name, items in tunings.items():
+        controllers = [t.controller for t in items]
+        # Seed-major: run s * draws + d is seed s on plant d.
+        runs = run_controllers(name, [c for c in controllers for _ in plants], scenario,
+                               params=plants * len(controllers), threads=threads)
+        mrse[name] = runs.mrse.reshape(len(controllers), draws)
+        nominal[name] = run_controllers(name, controllers, scenario, threads=threads).mrse
     factors.setflags(write=False)
     return MonteCarlo(factors=factors, plants=plants, mrse=mrse, nominal=nominal)
 
 
-def disturbance_delay_grid(best: Mapping[str, Any], amplitudes_v: Sequence[float],
+def disturbance_delay_grid(tunings: Mapping[str, Sequence[Any]], amplitudes_v: Sequence[float],
                            delays_s: Sequence[float], *,
                            threads: int | None = None) -> dict[str, np.ndarray]:
-    """Return each kind's best controller's set-point MRSE over amplitude x delay.
+    """Return every tuned seed's set-point MRSE over pulse amplitude x feedback delay.
 
     Returns
     -------
     dict of str to ndarray
-        Kind name to MRSE, shape (amplitudes, delays), rad (+inf where a run failed).
+        Kind name to MRSE, shape (seeds, amplitudes, delays), rad (+inf where a run
+        failed).
     """
     scenario = get_scenario("setpoint")
     grid = {}
-    for name, tuning in best.items():
-        cells = np.empty((len(amplitudes_v), len(delays_s)))
+    for name, items in tunings.items():
+        controllers = [t.controller for t in items]
+        cells = np.empty((len(controllers), len(amplitudes_v), len(delays_s)))
         for i, amplitude in enumerate(amplitudes_v):
             for j, delay in enumerate(delays_s):
-                cells[i, j] = run_controllers(name, [tuning.controller], scenario,
-                                              amplitude_v=amplitude, delay_s=delay,
-                                              threads=threads).mrse[0]
+                cells[:, i, j] = run_controllers(name, controllers, scenario,
+                                                 amplitude_v=amplitude, delay_s=delay,
+                                                 threads=threads).mrse
         grid[name] = cells
     return grid
 
@@ -359,20 +362,31 @@ class CrossCheck:
     relative_gap: float
 
 
-def mujoco_crosscheck(best: Mapping[str, Any], sample: MonteCarlo, draws: int) -> list[CrossCheck]:
-    """Re-run the first ``draws`` Monte-Carlo plants of every kind on MuJoCo, per step.
+def mujoco_crosscheck(best: Mapping[str, tuple[int, Any]], sample: MonteCarlo,
+                      draws: int) -> list[CrossCheck]:
+    """Re-run the first ``draws`` Monte-Carlo plants of each kind's best seed on MuJoCo.
+
+    Parameters
+    ----------
+    best : mapping
+        Kind name to ``(seed index, tuning)`` of its best seed.
+    sample : MonteCarlo
+        The twin's runs on the drawn plants.
+    draws : int
+        How many plants, from the first.
 
     Returns
     -------
     list of CrossCheck
+        Per step on ``MujocoPlant(params)`` with :func:`flexjoint_mj.closed_loop.run`.
     """
     from flexjoint_mj.twin.tuning import mujoco_mrse
 
     scenario = get_scenario("setpoint")
     checks = []
-    for name, tuning in best.items():
+    for name, (index, tuning) in best.items():
         for draw in range(draws):
-            twin = float(sample.mrse[name][draw])
+            twin = float(sample.mrse[name][index, draw])
             mujoco = mujoco_mrse(tuning.controller, scenario, params=sample.plants[draw])
             gap = abs(mujoco / twin - 1.0) if math.isfinite(twin) and twin > 0 else math.nan
             checks.append(CrossCheck(name, draw, twin, mujoco, gap))

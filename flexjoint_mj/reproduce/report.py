@@ -30,10 +30,11 @@ from flexjoint_mj.trajectory import atomic_write
 __all__ = ["write_outputs", "results_dict", "FIGURE_DPI", "SECTIONS", "VIDEO_SET_UPS"]
 
 FIGURE_DPI = 90
-# Line plots hold few colours: a 128-colour palette (no dithering) looks the same and
+# Line plots hold few colours: a 64-colour palette (no dithering) looks the same and
 # shrinks a dense 1 kHz trace's PNG about fourfold, measured: 100-300 kB of RGB at
-# 80 dpi became 30-90 kB, under the issue's ~150 kB per figure (issue 6, item 6).
-PNG_COLOURS = 128
+# 80 dpi became 30-76 kB (128 colours: up to 153 kB at 90 dpi), under the issue's
+# ~150 kB per figure (issue 6, item 6).
+PNG_COLOURS = 64
 
 SECTIONS = (
     "Summary of the claims",
@@ -104,6 +105,16 @@ def _ms(values: Any, digits: int = 4) -> str:
     return summarise(values).text(digits)
 
 
+def _count(values: Any) -> str:
+    """Format counts (sign changes) as the seed mean ± std, whole numbers for one seed."""
+    summary = summarise(values)
+    if summary.failed:
+        return summary.text()
+    if summary.n == 1:
+        return f"{summary.mean:.0f}"
+    return f"{summary.mean:.1f} ± {summary.std:.1f}"
+
+
 def _pair_text(values: Any, digits: int = 4) -> str:
     values = np.asarray(values, dtype=float)
     return " / ".join(_f(v, digits) for v in values)
@@ -125,15 +136,46 @@ def _tuning_record(tuning) -> dict[str, Any]:
             "history": tuning.history, "parameters": tuning.controller.to_dict()}
 
 
-def _pairwise(results: StudyResults) -> list[dict[str, Any]]:
-    setpoint = results.sim3["setpoint"]
+def _pairwise_of(values: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Compare the kinds of :data:`_PAIRS` on one value per seed each."""
     rows = []
     for lower, higher in _PAIRS:
-        if lower in setpoint and higher in setpoint:
-            comparison = compare(setpoint[lower].mrse, setpoint[higher].mrse)
+        if lower in values and higher in values:
+            comparison = compare(values[lower], values[higher])
             rows.append({"kind_lower": lower, "kind_higher": higher,
                          **comparison.to_dict(), "text": comparison.text()})
     return rows
+
+
+def _pairwise(results: StudyResults) -> list[dict[str, Any]]:
+    return _pairwise_of({k: runs.mrse for k, runs in results.sim3["setpoint"].items()})
+
+
+def _seed_medians(mrse: np.ndarray) -> np.ndarray:
+    """Median over the draws of each seed's Monte-Carlo MRSE (failed runs as +inf)."""
+    return np.median(np.where(np.isfinite(mrse), mrse, np.inf), axis=-1)
+
+
+def _grid_centres(values: np.ndarray) -> np.ndarray:
+    """Seed mean (median where a run failed) of each grid cell, shape (A, D)."""
+    return np.array([[summarise(values[:, i, j]).centre for j in range(values.shape[2])]
+                     for i in range(values.shape[1])])
+
+
+def _grid_difference(grid: Mapping[str, np.ndarray]) -> dict[str, Any] | None:
+    """IT2 - T1 per grid cell and whether it exceeds the seed spread either way."""
+    if "t1" not in grid or "it2" not in grid:
+        return None
+    t1, it2 = grid["t1"], grid["it2"]
+    shape = t1.shape[1:]
+    lower = np.zeros(shape, dtype=bool)
+    higher = np.zeros(shape, dtype=bool)
+    for i in range(shape[0]):
+        for j in range(shape[1]):
+            lower[i, j] = compare(it2[:, i, j], t1[:, i, j]).significant
+            higher[i, j] = compare(t1[:, i, j], it2[:, i, j]).significant
+    return {"difference": _grid_centres(it2) - _grid_centres(t1),
+            "it2_significantly_lower": lower, "it2_significantly_higher": higher}
 
 
 def results_dict(results: StudyResults, *, figures: Sequence[Mapping[str, str]] = (),
@@ -213,11 +255,15 @@ def results_dict(results: StudyResults, *, figures: Sequence[Mapping[str, str]] 
                 "seed": settings.robustness.seed, "fields": PERTURBED_FIELDS,
                 "factors": sample.factors, "nominal": dict(sample.nominal),
                 "mrse": dict(sample.mrse),
-                "summary": {k: summarise(v).to_dict() for k, v in sample.mrse.items()},
-                "percentiles": {k: _percentiles(v) for k, v in sample.mrse.items()},
+                "pooled": {k: {**summarise(v).to_dict(), **_percentiles(v)}
+                           for k, v in sample.mrse.items()},
+                "seed_medians": {k: _seed_medians(v) for k, v in sample.mrse.items()},
+                "pairwise": _pairwise_of({k: _seed_medians(v) for k, v in sample.mrse.items()}),
             },
             "grid": {"amplitudes_v": settings.robustness.amplitudes_v,
-                     "delays_s": settings.robustness.delays_s, "mrse": dict(results.grid)},
+                     "delays_s": settings.robustness.delays_s, "mrse": dict(results.grid),
+                     "centre": {k: _grid_centres(v) for k, v in results.grid.items()},
+                     "it2_minus_t1": _grid_difference(results.grid)},
             "mujoco_crosscheck": [c.__dict__ for c in results.crosschecks],
             "largest_relative_gap": max(gaps) if gaps else None,
         },
@@ -347,23 +393,28 @@ def _monte_carlo_figure(path: pathlib.Path, results: StudyResults) -> None:
     kinds = [k for k in kinds_in(results) if k in sample.mrse]
     figure = Figure(figsize=(7.5, 4.5), layout="constrained")
     axes = figure.add_subplot()
-    data = [np.asarray(sample.mrse[k])[np.isfinite(sample.mrse[k])] for k in kinds]
+    pooled = [np.ravel(sample.mrse[k])[np.isfinite(np.ravel(sample.mrse[k]))] for k in kinds]
     positions = np.arange(1, len(kinds) + 1)
-    drawable = [i for i, d in enumerate(data) if d.size > 1]
+    drawable = [i for i, d in enumerate(pooled) if d.size > 1]
     if drawable:
-        axes.violinplot([data[i] for i in drawable], positions=positions[drawable],
-                        showmedians=True)
-    axes.boxplot([d if d.size else [np.nan] for d in data], positions=positions, widths=0.15,
-                 showfliers=False)
-    axes.scatter(positions, [sample.nominal[k] for k in kinds], marker="x", color="black",
-                 zorder=3, label="paper's plant")
-    axes.set_xticks(positions, [study_kind(k).title for k in kinds])
+        axes.violinplot([pooled[i] for i in drawable], positions=positions[drawable],
+                        showextrema=False)
+    for position, kind in zip(positions, kinds):
+        medians = _seed_medians(sample.mrse[kind])
+        axes.scatter(np.full(medians.shape, position + 0.12), medians, s=14, color="black",
+                     label="median of a seed" if position == 1 else None)
+        axes.scatter([position - 0.12] * len(sample.nominal[kind]), sample.nominal[kind],
+                     marker="x", color="tab:red",
+                     label="a seed on the paper's plant" if position == 1 else None)
+    axes.set_xticks(positions, [study_kind(k).title for k in kinds], fontsize="small")
     axes.set_yscale("log")
     axes.set_ylabel("set-point MRSE (rad)")
     failed = {k: int(np.count_nonzero(~np.isfinite(sample.mrse[k]))) for k in kinds}
-    axes.set_title(f"Monte-Carlo parameter error: {len(sample.plants)} plants, m, K, R, Km "
-                   f"±{100 * results.settings.robustness.spread:g} %"
-                   + ("" if not any(failed.values()) else f" (failed: {failed})"))
+    seeds = max(np.shape(sample.mrse[k])[0] for k in kinds)
+    axes.set_title(f"Parameter error: {len(sample.plants)} plants x {seeds} seed(s), m, K, R, "
+                   f"Km ±{100 * results.settings.robustness.spread:g} %"
+                   + ("" if not any(failed.values()) else f" (failed: {failed})"),
+                   fontsize="medium")
     axes.grid(True, which="both", axis="y", alpha=0.3)
     axes.legend(fontsize="small")
     _save(figure, path)
@@ -374,14 +425,20 @@ def _grid_figure(path: pathlib.Path, results: StudyResults) -> None:
 
     robustness = results.settings.robustness
     kinds = [k for k in kinds_in(results) if k in results.grid]
-    panels = [(study_kind(k).label.upper(), results.grid[k], "viridis", False) for k in kinds]
-    if "t1" in results.grid and "it2" in results.grid:
-        panels.append(("IT2 − T1", results.grid["it2"] - results.grid["t1"], "coolwarm", True))
+    panels = [(study_kind(k).label.upper(), _grid_centres(results.grid[k]), "viridis", None)
+              for k in kinds]
+    difference = _grid_difference(results.grid)
+    if difference is not None:
+        marks = np.where(difference["it2_significantly_lower"], "↓",
+                         np.where(difference["it2_significantly_higher"], "↑", ""))
+        panels.append(("IT2 − T1 (↓↑ beyond the seed spread)", difference["difference"],
+                       "coolwarm", marks))
     columns = 3
     rows = math.ceil(len(panels) / columns)
     figure = Figure(figsize=(12.0, 3.6 * rows), layout="constrained")
     axes = np.atleast_1d(figure.subplots(rows, columns, squeeze=False).ravel())
-    for ax, (title, values, cmap, centred) in zip(axes, panels):
+    for ax, (title, values, cmap, marks) in zip(axes, panels):
+        centred = marks is not None
         shown = np.where(np.isfinite(values), values, np.nan)
         limit = np.nanmax(np.abs(shown)) if np.any(np.isfinite(shown)) else 1.0
         image = ax.imshow(shown, origin="lower", aspect="auto", cmap=cmap,
@@ -390,15 +447,16 @@ def _grid_figure(path: pathlib.Path, results: StudyResults) -> None:
             for j in range(values.shape[1]):
                 # Dark text on the light half of the colour map, light text on the dark half.
                 light = centred or not np.isfinite(shown[i, j]) or image.norm(shown[i, j]) > 0.5
-                ax.text(j, i, _f(values[i, j], 2), ha="center", va="center", fontsize=7,
+                text = _f(values[i, j], 2) + (marks[i, j] if centred else "")
+                ax.text(j, i, text, ha="center", va="center", fontsize=7,
                         color="black" if light else "white")
         ax.set_xticks(range(len(robustness.delays_s)), [f"{d:g}" for d in robustness.delays_s])
         ax.set_yticks(range(len(robustness.amplitudes_v)),
                       [f"{a:g}" for a in robustness.amplitudes_v])
         ax.set_xlabel("feedback delay (s)")
         ax.set_ylabel("pulse amplitude (V)")
-        ax.set_title(f"{title}: set-point MRSE (rad)")
-        figure.colorbar(image, ax=ax)
+        ax.set_title(title, fontsize="medium")
+        figure.colorbar(image, ax=ax, label="set-point MRSE (rad), seed mean")
     for ax in axes[len(panels):]:
         ax.set_axis_off()
     _save(figure, path)
@@ -520,7 +578,61 @@ def _summary_section(results: StudyResults) -> list[str]:
         "where they can be compared (see *What cannot be compared*).",
         "",
         _table(["#", "Claim (where)", "Paper", "Ours", "Verdict", "Why"], rows),
-    ]
+        "",
+        "Measured beyond the claims (numbers from the sections below; seed statistics as in "
+        "*Fair comparison over seeds*):",
+        "",
+    ] + [f"- {line}" for line in _findings(results)]
+
+
+def _lowest(values: Mapping[str, Any]) -> str:
+    """Say which kind is lowest, and whether it beats the runner-up beyond the seed spread."""
+    centres = {k: summarise(v).centre for k, v in values.items()}
+    ranked = sorted(centres, key=centres.get)
+    first = ranked[0]
+    text = f"lowest {study_kind(first).title} ({_f(centres[first])} rad)"
+    if len(ranked) > 1:
+        second = ranked[1]
+        comparison = compare(values[first], values[second])
+        verdict = "beyond" if comparison.significant else "within"
+        text += (f", then {study_kind(second).title} ({_f(centres[second])} rad; "
+                 f"{comparison.text()}: {verdict} the seed spread)")
+    return text
+
+
+def _findings(results: StudyResults) -> list[str]:
+    """Data-driven statements: who is lowest where, chattering, robustness, walls."""
+    kinds = kinds_in(results)
+    title = {k: study_kind(k).title for k in kinds}
+    lines = []
+    setpoint = {k: results.sim3["setpoint"][k].mrse for k in kinds}
+    lines.append(f"Nominal set point (the tuning cost), seed-mean MRSE: {_lowest(setpoint)}.")
+    medians = {k: _seed_medians(results.monte_carlo.mrse[k]) for k in kinds}
+    ratios = ", ".join(
+        f"×{_f(summarise(medians[k]).centre / summarise(results.monte_carlo.nominal[k]).centre, 2)}"
+        f" ({title[k]})" for k in kinds)
+    lines.append(f"Parameter error (±{100 * results.settings.robustness.spread:g} % on m, K, R, "
+                 f"Km), per-seed median MRSE: {_lowest(medians)}; from the paper's plant the "
+                 f"median grows {ratios}.")
+    for amplitude in results.settings.table5_amplitudes_v[-1:]:
+        column = list(results.settings.table5_amplitudes_v).index(amplitude)
+        lines.append(f"Set point with the {amplitude:g} V pulse disturbance: "
+                     + _lowest({k: results.table5[k][:, column] for k in kinds}) + ".")
+    delay = results.settings.delays_s[-1]
+    lines.append(f"Set point with the {delay:g} s delay: "
+                 + _lowest({k: results.sim5[delay][k].mrse for k in kinds}) + ".")
+    reversals = {k: np.sum(results.sim3["setpoint"][k].metric("voltage_sign_changes"), axis=-1)
+                 for k in kinds}
+    lines.append("Chattering on the nominal set point (voltage reversals in 10 s, summed over the "
+                 "motors, seed mean and worst seed): " + ", ".join(
+                     f"{title[k]} {_count(v)} (worst {_count(np.max(v))})"
+                     for k, v in reversals.items())
+                 + "; the MRSE cost does not penalise it.")
+    walls = sum(bool(_walls(t)) for k in kinds for t in results.tunings[k])
+    total = sum(len(results.tunings[k]) for k in kinds)
+    lines.append(f"{walls} of {total} tuned seeds ended with at least one coordinate on a wall of "
+                 "the search box (listed in *Simulation 3*).")
+    return lines
 
 
 def _setup_section(results: StudyResults, wall_s: float, command: str) -> list[str]:
@@ -634,7 +746,8 @@ def _sim3_section(results: StudyResults, figures) -> list[str]:
             f"{_ms(tracking_error[:, 0], 3)} / {_ms(tracking_error[:, 1], 3)}",
             _pair_text(rules.PAPER_SIM3_MAX_ERROR[kind], 3) if kind in
             rules.PAPER_SIM3_MAX_ERROR else "—",
-            _ms(sine.mrse), _pair_text(np.mean(sine.metric("max_abs_error"), axis=0), 3)])
+            _ms(sine.mrse),
+            " / ".join(_ms(sine.metric("steady_state_error")[:, j], 3) for j in range(2))])
     pd_rows = []
     for kind in ("pd", "pd-gravity"):
         if kind in results.best:
@@ -643,11 +756,13 @@ def _sim3_section(results: StudyResults, figures) -> list[str]:
                             " / ".join(_f(v) for v in vector)])
     lines = [
         "Every kind tuned by the same swarm on the set point's MRSE, then every tuned seed run "
-        "on the set point, the tracking scenario and eq. 59 (mean ± std over seeds).",
+        "on the set point, the tracking scenario and eq. 59 (mean ± std over seeds). Eq. 59 "
+        "starts 1 rad off its reference, so its max |e| is 1 rad for every controller; the "
+        "error over its last second says how well the sine is followed.",
         "",
         _table(["kind", "set-point MRSE (rad)", "tracking MRSE (rad)",
                 "tracking max |e| j1 / j2 (rad)", "paper (optimised)", "sine MRSE (rad)",
-                "sine max |e| j1 / j2 (rad, seed mean)"], rows),
+                "sine mean |e| over the last second j1 / j2 (rad)"], rows),
         "",
         "Scaling factors of the best tuned fuzzy controllers beside the paper's Table 4 "
         "(ours are searched on a log scale over 1e-3 to 1e3, NOTES.md):",
@@ -658,9 +773,58 @@ def _sim3_section(results: StudyResults, figures) -> list[str]:
     if pd_rows:
         lines += ["", _table(["baseline", "seed", "kp1 / kd1 / kp2 / kd2 (V/rad, V·s/rad)"],
                              pd_rows)]
+    effort_rows = []
+    for kind in kinds:
+        cells = [study_kind(kind).title]
+        for scenario in ("setpoint", "tracking"):
+            runs = results.sim3[scenario][kind]
+            reversals = np.sum(runs.metric("voltage_sign_changes"), axis=-1)
+            cells += [_count(reversals), _count(np.max(reversals)),
+                      _ms(np.max(runs.metric("rms_voltage"), axis=-1), 3)]
+        effort_rows.append(cells)
+    lines += [
+        "",
+        "Control effort of the tuned seeds: voltage reversals (sign changes of the applied "
+        "voltage, dead band 0.1 V, summed over the motors: the chattering measure) and the "
+        "larger motor's RMS voltage. The cost (MRSE) does not penalise either.",
+        "",
+        _table(["kind", "set-point reversals", "worst seed", "set-point RMS u (V)",
+                "tracking reversals", "worst seed", "tracking RMS u (V)"], effort_rows),
+        "",
+        "Coordinates of the search box on which a tuned seed ended (a wall of the box: the "
+        "optimum may lie beyond it):",
+        "",
+        _table(["kind", "seed", "coordinates on a wall"], _wall_rows(results)),
+    ]
     for key in ("fig11", "fig12", "fig13", "fig14", "fig15", "fig16"):
         lines += ["", _figure_md(figures, key)]
     return lines
+
+
+def _walls(tuning) -> list[str]:
+    """Names of the search-box coordinates a tuned controller sits on (within 1e-9)."""
+    from flexjoint_mj.search_space import search_space
+
+    space = search_space(tuning.kind.controller)
+    point = space.encode(tuning.controller.to_vector())
+    return [space.names[i] for i in np.flatnonzero((point <= 1e-9) | (point >= 1.0 - 1e-9))]
+
+
+def _wall_rows(results: StudyResults) -> list[list[str]]:
+    rows = []
+    for kind in kinds_in(results):
+        for tuning in results.tunings[kind]:
+            walls = _walls(tuning)
+            if walls:
+                rows.append([study_kind(kind).title, str(tuning.seed), ", ".join(walls)])
+    return rows or [["—", "—", "none"]]
+
+
+def _pair_rows(pairs: Sequence[Mapping[str, Any]]) -> list[list[str]]:
+    return [[f"{study_kind(p['kind_lower']).title} < {study_kind(p['kind_higher']).title}",
+             _f(p["difference"]), p["text"],
+             "yes" if p["significant"] else ("sign right, no" if p["sign_right"] else "no")]
+            for p in pairs]
 
 
 def _fair_section(results: StudyResults, payload: Mapping[str, Any]) -> list[str]:
@@ -674,10 +838,7 @@ def _fair_section(results: StudyResults, payload: Mapping[str, Any]) -> list[str
                      str(sorted({t.evaluations for t in tunings})).strip("[]"),
                      costs.text(), _f(costs.minimum), _f(costs.maximum),
                      _f(float(np.mean(walls)), 3) if walls else "—"])
-    pair_rows = [[f"{study_kind(p['kind_lower']).title} < {study_kind(p['kind_higher']).title}",
-                  _f(p["difference"]), p["text"],
-                  "yes" if p["significant"] else ("sign right, no" if p["sign_right"] else "no")]
-                 for p in payload["fair_comparison"]["pairwise"]]
+    pair_rows = _pair_rows(payload["fair_comparison"]["pairwise"])
     lines = [
         "Tuning is random, so each kind is tuned from several seeds with the same budget and "
         "compared by the spread over seeds (Welch t-test, two-sided, p < 0.05; "
@@ -729,6 +890,13 @@ def _table5_section(results: StudyResults, figures) -> list[str]:
         _table(["A (V)", "paper T1", "paper IT2"] + [f"ours {study_kind(k).title}" for k in kinds]
                + ["IT2 − T1 (rad)", "test"], rows),
         "",
+        "Per seed (MRSE, rad, at A = " + ", ".join(f"{a:g}" for a in amplitudes) + " V), so "
+        "that a seed far from the others is seen:",
+        "",
+        _table(["kind", "seed", "MRSE per amplitude (rad)"],
+               [[study_kind(kind).title, str(t.seed), _pair_text(results.table5[kind][i])]
+                for kind in kinds for i, t in enumerate(results.tunings[kind])]),
+        "",
         _figure_md(figures, "table5"),
     ]
 
@@ -740,8 +908,8 @@ def _sim5_section(results: StudyResults, figures) -> list[str]:
             runs = results.sim5[delay][kind]
             rows.append([f"{delay:g}", study_kind(kind).title, _ms(runs.mrse),
                          _ms(np.max(runs.metric("overshoot"), axis=-1), 3),
-                         _ms(np.sum(runs.metric("oscillation"), axis=-1), 3),
-                         _ms(np.sum(runs.metric("voltage_sign_changes"), axis=-1), 3),
+                         _count(np.sum(runs.metric("oscillation"), axis=-1)),
+                         _count(np.sum(runs.metric("voltage_sign_changes"), axis=-1)),
                          str(int(np.count_nonzero(runs.failed)))])
     return [
         "Transport delay in the feedback (measured angles and speeds), every tuned seed on "
@@ -769,7 +937,8 @@ def _baselines_section(results: StudyResults) -> list[str]:
         rows.append([study_kind(kind).title]
                     + [_ms(results.sim3[s][kind].mrse) for s in TRACKED_SCENARIOS]
                     + [_ms(results.table5[kind][:, -1]), _ms(results.sim5[delays[-1]][kind].mrse),
-                       _f(float(np.median(results.monte_carlo.mrse[kind])))])
+                       _f(float(np.median(np.where(np.isfinite(results.monte_carlo.mrse[kind]),
+                                                   results.monte_carlo.mrse[kind], np.inf))))])
     return [
         "The paper compares T1 with IT2 only. A linear PD on the link angles, u = kp z1 + kd z2 "
         "(the fuzzy controllers' inputs and ±40 V limit), and the same PD plus the static "
@@ -787,44 +956,56 @@ def _robustness_section(results: StudyResults, figures, payload) -> list[str]:
     mc = payload["robustness"]["monte_carlo"]
     rows = []
     for kind in kinds_in(results):
-        values = sample.mrse[kind]
-        p = mc["percentiles"][kind]
-        rows.append([study_kind(kind).title, _f(sample.nominal[kind]), _f(p["p50"]),
-                     f"{_f(p['p5'])} – {_f(p['p95'])}", _f(float(np.max(values))),
-                     str(int(np.count_nonzero(~np.isfinite(values))))])
+        pooled = mc["pooled"][kind]
+        rows.append([study_kind(kind).title, _ms(sample.nominal[kind]), _f(pooled["p50"]),
+                     f"{_f(pooled['p5'])} – {_f(pooled['p95'])}", _f(pooled["maximum"]),
+                     str(pooled["failed"]), _ms(_seed_medians(sample.mrse[kind]))])
+    pair_rows = _pair_rows(mc["pairwise"])
     checks = [[study_kind(c.kind).title, str(c.draw), _f(c.twin_mrse, 6), _f(c.mujoco_mrse, 6),
                _f(c.relative_gap, 2)] for c in results.crosschecks]
     largest = payload["robustness"]["largest_relative_gap"]
     grid_rows = []
-    if "t1" in results.grid and "it2" in results.grid:
-        difference = results.grid["it2"] - results.grid["t1"]
+    difference = _grid_difference(results.grid)
+    if difference is not None:
         for i, amplitude in enumerate(robustness.amplitudes_v):
-            grid_rows.append([f"{amplitude:g}"] + [_f(v, 3) for v in difference[i]])
+            grid_rows.append([f"{amplitude:g}"] + [
+                _f(difference["difference"][i, j], 3)
+                + (" ↓" if difference["it2_significantly_lower"][i, j] else "")
+                + (" ↑" if difference["it2_significantly_higher"][i, j] else "")
+                for j in range(len(robustness.delays_s))])
+    seeds = len(next(iter(results.tunings.values())))
     return [
         f"**Parameter error.** {len(sample.plants)} plants, each of the masses m, stiffnesses "
         f"K, motor resistances R and torque constants Km (Kb drawn with Km: one constant in "
         f"SI) scaled per joint by an independent uniform factor in "
         f"[{1 - robustness.spread:g}, {1 + robustness.spread:g}] (numpy Generator, seed "
-        f"{robustness.seed}); the link inertias I stay the paper's. The best seed of every "
-        "kind runs the set point on the same plants; the PD gravity compensation keeps "
-        "believing in the paper's plant.",
+        f"{robustness.seed}); the link inertias I stay the paper's. Every tuned seed "
+        f"({seeds} per kind) runs the set point on the same plants; the PD gravity "
+        "compensation keeps believing in the paper's plant. Pooled over seeds and plants, "
+        "and per seed (the median over the plants, then mean ± std over seeds):",
         "",
-        _table(["kind", "paper's plant", "median", "5th – 95th percentile", "worst",
-                "failed"], rows),
+        _table(["kind", "paper's plant", "median", "5th – 95th percentile", "worst", "failed",
+                "per-seed median"], rows),
+        "",
+        "Per-seed medians, pairwise (is the first kind lower by more than the seed spread?):",
+        "",
+        _table(["comparison", "difference of means (rad)", "test", "beyond the spread"],
+               pair_rows),
         "",
         _figure_md(figures, "monte-carlo"),
         "",
-        "**Disturbance x delay.** The best seed of every kind on the set point over the grid; "
-        "the heat maps show the MRSE (rad) and IT2 − T1 (negative: IT2 better). IT2 − T1 "
-        "(rad), rows A (V), columns delay (s):",
+        "**Disturbance x delay.** Every tuned seed on the set point over the grid; the heat "
+        "maps show the seed mean of the MRSE (rad), and IT2 − T1 (negative: IT2 better; ↓ "
+        "IT2 significantly lower, ↑ significantly higher, Welch p < 0.05 over seeds). "
+        "IT2 − T1 (rad), rows A (V), columns delay (s):",
         "",
         _table(["A \\ delay"] + [f"{d:g} s" for d in robustness.delays_s], grid_rows),
         "",
         _figure_md(figures, "grid"),
         "",
         f"**MuJoCo cross-check.** The first {robustness.mujoco_checks} Monte-Carlo plant(s) "
-        "of every kind re-run per step on `MujocoPlant(params)` with `closed_loop.run`; "
-        f"largest relative MRSE gap to the twin: **{_f(largest, 2)}**.",
+        "of every kind's best seed re-run per step on `MujocoPlant(params)` with "
+        f"`closed_loop.run`; largest relative MRSE gap to the twin: **{_f(largest, 2)}**.",
         "",
         _table(["kind", "draw", "twin MRSE (rad)", "MuJoCo MRSE (rad)", "relative gap"], checks),
     ]

@@ -80,9 +80,9 @@ class StudyResults:
     sim5 : dict
         ``{delay_s: {kind: Runs}}`` (Simulation 5).
     monte_carlo : MonteCarlo
-        Parameter-error draws and each kind's MRSE on them.
+        Parameter-error draws and every tuned seed's MRSE on them.
     grid : dict of str to ndarray
-        Kind name to MRSE over amplitude x delay, rad.
+        Kind name to MRSE over amplitude x delay, shape (seeds, amplitudes, delays), rad.
     crosschecks : list of CrossCheck
         Monte-Carlo plants re-run on MuJoCo.
     claims : list of Claim
@@ -215,13 +215,14 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
     sim5 = experiments.delay_runs(tunings, settings.delays_s, keep=keep, threads=threads)
     robustness = settings.robustness
     stage("monte carlo")
-    sample = experiments.monte_carlo(best, robustness.draws, robustness.spread,
+    sample = experiments.monte_carlo(tunings, robustness.draws, robustness.spread,
                                      robustness.seed, threads=threads)
     stage("grid")
-    grid = experiments.disturbance_delay_grid(best, robustness.amplitudes_v,
+    grid = experiments.disturbance_delay_grid(tunings, robustness.amplitudes_v,
                                               robustness.delays_s, threads=threads)
     stage("mujoco check")
-    checks = experiments.mujoco_crosscheck(best, sample, robustness.mujoco_checks)
+    checks = experiments.mujoco_crosscheck({k: (keep[k], best[k]) for k in best}, sample,
+                                           robustness.mujoco_checks)
     stage("claims")
     verdicts = judge(sim1, sim2, sim3, table5, sim5, settings)
     stage(None)
