@@ -57,17 +57,18 @@ def main() -> None:
     threads = numba.config.NUMBA_NUM_THREADS
     print(f"one 10 s set-point closed loop on the twin (batch of 150, best of 3), "
           f"{threads} threads available:")
+    timings = {kind.name: (per_run_seconds(kind.controller, kind.gravity_compensation, 1),
+                           per_run_seconds(kind.controller, kind.gravity_compensation, threads))
+               for kind in STUDY_KINDS}
+    # PD's law is a few multiplications: its single-thread time is the plant's RK4.
+    plant_s = timings["pd"][0]
     projected = 0.0
-    plant_s = None
-    for kind in STUDY_KINDS:
-        single = per_run_seconds(kind.controller, kind.gravity_compensation, 1)
-        parallel = per_run_seconds(kind.controller, kind.gravity_compensation, threads)
-        plant_s = single if kind.name == "pd" else plant_s
+    for name, (single, parallel) in timings.items():
         swarm = tuning.seeds * tuning.evaluations * parallel
         projected += swarm
-        share = "" if plant_s is None or kind.controller == "pd" else (
-            f", controller {100 * (1 - plant_s / single):.0f} % of it")
-        print(f"  {kind.name:<11} {1e3 * single:6.2f} ms (1 thread), {1e3 * parallel:6.2f} ms "
+        share = (f", controller ~{100 * (1 - plant_s / single):.0f} % of it"
+                 if name in ("t1", "it2") else "")
+        print(f"  {name:<11} {1e3 * single:6.2f} ms (1 thread), {1e3 * parallel:6.2f} ms "
               f"({threads} threads, x{single / parallel:.2f}){share}; {tuning.seeds} tunings "
               f"of {tuning.evaluations} runs: {swarm:6.0f} s")
     verdict = "within" if projected <= BUDGET_S else "OVER"
