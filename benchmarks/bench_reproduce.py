@@ -6,8 +6,10 @@ repeats), with one thread and with all of them. The plant's RK4 is common to eve
 kind, so the PD figure is essentially the plant's cost and the excess of T1 and IT2 is
 their fuzzy inference. From the per-run cost it projects the full study's tuning time
 (seeds x particles x iterations per kind, the same budget for each) against the issue's
-30 min for the whole run, and optionally times ``reproduce --quick`` end to end in a
-fresh process.
+30 min for the whole run. The projection is for full-length runs, an upper bound: the
+swarm caps each run at its particle's best cost (``tune_controller``), which cut the
+measured full study's tuning to about half of it. Optionally it times ``reproduce
+--quick`` end to end in a fresh process.
 
 Figures are wall-clock seconds of this machine, which is shared with other jobs while
 measured: they are noisy. Run: ``python benchmarks/bench_reproduce.py [--quick-run]``.
@@ -72,8 +74,10 @@ def main() -> None:
               f"({threads} threads, x{single / parallel:.2f}){share}; {tuning.seeds} tunings "
               f"of {tuning.evaluations} runs: {swarm:6.0f} s")
     verdict = "within" if projected <= BUDGET_S else "OVER"
-    print(f"projected swarm time of the full study: {projected:.0f} s = {projected / 60:.1f} min "
-          f"({verdict} the {BUDGET_S / 60:.0f} min budget before evaluation, figures, videos)")
+    print(f"projected swarm time of the full study, full-length runs (an upper bound; the "
+          f"swarm caps runs at each particle's best): {projected:.0f} s = "
+          f"{projected / 60:.1f} min ({verdict} the {BUDGET_S / 60:.0f} min budget before "
+          "evaluation, figures, videos)")
     if args.quick_run:
         with tempfile.TemporaryDirectory() as folder:
             start = time.perf_counter()
