@@ -21,7 +21,13 @@ import time
 from typing import Sequence
 
 from flexjoint_mj import __version__
-from flexjoint_mj.cli import EXIT_INTERRUPTED, CommandError, OneLineParser, fail, run_command
+from flexjoint_mj.cli import (
+    EXIT_INTERRUPTED,
+    CommandError,
+    OneLineParser,
+    fail,
+    run_command,
+)
 
 __all__ = ["main", "build_parser", "PROG", "DEFAULT_OUT"]
 
@@ -69,7 +75,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _settings(args):
-    from flexjoint_mj.reproduce.settings import DEFAULT_SEEDS, full_settings, quick_settings
+    from flexjoint_mj.reproduce.settings import (
+        DEFAULT_SEEDS,
+        full_settings,
+        quick_settings,
+    )
 
     if args.quick and args.seeds is not None:
         raise CommandError("--seeds applies to a full run; --quick uses the shipped tunings")

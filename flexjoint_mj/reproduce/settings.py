@@ -14,7 +14,11 @@ import numbers
 from typing import Any
 
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
-from flexjoint_mj.reproduce.claims import PAPER_DELAYS_S, PAPER_TABLE5_AMPLITUDES_V, READINGS
+from flexjoint_mj.reproduce.claims import (
+    PAPER_DELAYS_S,
+    PAPER_TABLE5_AMPLITUDES_V,
+    READINGS,
+)
 
 __all__ = ["StudyKind", "STUDY_KINDS", "study_kind", "TuningSettings", "RobustnessSettings",
            "StudySettings", "full_settings", "quick_settings", "DEFAULT_SEEDS"]
