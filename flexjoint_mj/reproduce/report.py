@@ -289,7 +289,8 @@ def _palette_png(data: bytes) -> bytes:
     from PIL import Image
 
     image = Image.open(io.BytesIO(data)).convert("RGB")
-    palette = image.quantize(colors=PNG_COLOURS, method=Image.Quantize.MEDIANCUT,
+    # Octree keeps the rare hues (a few red heat-map cells) that median cut merges away.
+    palette = image.quantize(colors=PNG_COLOURS, method=Image.Quantize.FASTOCTREE,
                              dither=Image.Dither.NONE)
     buffer = io.BytesIO()
     palette.save(buffer, format="PNG", optimize=True)
