@@ -294,7 +294,7 @@ def judge_table5_order(amplitudes: Sequence[float], t1: Any, it2: Any) -> Claim:
     elif any(right):
         verdict = PARTLY
         reason = (f"IT2 below T1 at {sum(right)} of {len(right)} amplitudes, significantly at "
-                  f"{sum(significant)} (T1 - IT2: {where})")
+                  f"{sum(significant)} of them (T1 - IT2: {where})")
     else:
         verdict, reason = NOT_REPRODUCED, f"IT2 is not below T1 at any amplitude ({where})"
     return Claim(
