@@ -92,6 +92,8 @@ def build_parser() -> OneLineParser:
                         help="write one video frame as a picture (time: --still-time)")
     parser.add_argument("--still-time", metavar="SECONDS", type=float, default=None,
                         help="simulated time of the --still frame (default: halfway)")
+    parser.add_argument("--dpi", type=int, default=100,
+                        help="resolution of the plot, dots per inch (default 100)")
     parser.add_argument("--fps", type=float, default=30.0,
                         help="video frames per second of simulated time (default 30)")
     parser.add_argument("--version", action="version", version=f"flexjoint_mj {__version__}")
@@ -244,7 +246,7 @@ def _resolve_runs(args) -> list[tuple[str, Any, str]]:
 
 
 def _write_outputs(results: list[RunResult], outputs, *, plant: str, sources: list[str],
-                   fps: float, still_time: float | None) -> list[str]:
+                   fps: float, still_time: float | None, dpi: int) -> list[str]:
     from flexjoint_mj.trajectory import atomic_write
 
     written = []
@@ -271,7 +273,7 @@ def _write_outputs(results: list[RunResult], outputs, *, plant: str, sources: li
         first = results[0].trajectory
         title = f"{first.scenario} on the {plant} plant"
         figure = plot_runs({r.label: r.trajectory for r in results}, title=title)
-        save_figure(figure, outputs["plot"])
+        save_figure(figure, outputs["plot"], dpi=dpi)
         written.append(str(outputs["plot"]))
     if outputs["still"] is not None:
         from flexjoint_mj.filming import still_frame
@@ -298,6 +300,8 @@ def _main(args) -> int:
     settings = loop_settings(args)
     if not (math.isfinite(args.fps) and args.fps > 0):
         raise CommandError(f"--fps {args.fps}: must be a positive number")
+    if not 20 <= args.dpi <= 600:
+        raise CommandError(f"--dpi {args.dpi}: choose 20 to 600 dots per inch")
     if args.still_time is not None:
         if args.still is None:
             raise CommandError("--still-time needs --still FILE.png")
@@ -321,7 +325,7 @@ def _main(args) -> int:
     print(format_table(results, header))
     for path in _write_outputs(results, outputs, plant=args.plant,
                                sources=[source for *_, source in planned], fps=args.fps,
-                               still_time=args.still_time):
+                               still_time=args.still_time, dpi=args.dpi):
         print(f"wrote {path}")
     return 0
 

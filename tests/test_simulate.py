@@ -144,6 +144,7 @@ def _bad_files(tmp_path):
         (["--scenario", "setpoint", "--preset", SMOOTH, "--params", "{malformed}"], "not both"),
         (["--scenario", "setpoint", "--preset", SMOOTH, "--plot", "{out}.jpg"], ".png"),
         (["--scenario", "setpoint", "--preset", SMOOTH, "--fps", "0"], "--fps"),
+        (["--scenario", "setpoint", "--preset", SMOOTH, "--dpi", "5"], "--dpi"),
         (["--preset", SMOOTH], "--scenario"),
     ],
 )
