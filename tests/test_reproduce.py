@@ -406,6 +406,15 @@ def test_quick_run_writes_every_section_figure_and_claim(quick_run):
         assert path.stat().st_size <= 150_000, figure["file"]  # issue 6: small PNGs
     for line in process.stdout.splitlines()[:11]:
         assert line.strip().split("  ")[0] in (REPRODUCED, PARTLY, NOT_REPRODUCED)
+    # Every tuned controller of Simulation 3 re-run on MuJoCo, on every scenario.
+    checks = results["robustness"]["scenario_crosscheck"]
+    assert {(c["kind"], c["scenario"]) for c in checks} == {
+        (kind, scenario) for kind in results["tunings"] for scenario in results["sim3"]}
+    largest = results["robustness"]["largest_scenario_gap"]
+    # On the set point the two plants agree to rounding for the shipped controllers
+    # (measured <= 4e-5, T1's stick phases); 1e-3 leaves room without hiding a real gap.
+    assert all(row["setpoint"] < 1e-3 for row in largest.values())
+    assert "Every tuned seed on MuJoCo, scenario by scenario" in text
 
 
 def _simulated_mrse(tmp_path, params_file, amplitude):

@@ -391,3 +391,64 @@ def mujoco_crosscheck(best: Mapping[str, tuple[int, Any]], sample: MonteCarlo,
             gap = abs(mujoco / twin - 1.0) if math.isfinite(twin) and twin > 0 else math.nan
             checks.append(CrossCheck(name, draw, twin, mujoco, gap))
     return checks
+
+
+@dataclasses.dataclass(frozen=True)
+class ScenarioCheck:
+    """One tuned seed on one scenario, nominal plant, run on both the twin and MuJoCo.
+
+    Attributes
+    ----------
+    kind : str
+        Kind name.
+    seed_index : int
+        Index of the seed in the kind's tunings.
+    scenario : str
+        Scenario name.
+    twin_mrse, mujoco_mrse : float
+        MRSE on the twin (the study's number) and per step on ``MujocoPlant``, rad.
+    relative_gap : float
+        ``|mujoco / twin - 1|``.
+    """
+
+    kind: str
+    seed_index: int
+    scenario: str
+    twin_mrse: float
+    mujoco_mrse: float
+    relative_gap: float
+
+
+def scenario_crosscheck(tunings: Mapping[str, Sequence[Any]],
+                        sim3: Mapping[str, Mapping[str, Runs]]) -> list[ScenarioCheck]:
+    """Re-run every tuned seed of Simulation 3 on MuJoCo, scenario by scenario.
+
+    The Monte-Carlo cross-check covers the set point only; the tracking scenario
+    holds the links still between moves, where the stiff friction at the default
+    step makes a closed loop sensitive to rounding, so every number of Simulation 3
+    is checked against the per-step MuJoCo loop here.
+
+    Parameters
+    ----------
+    tunings : mapping
+        Kind name to its tunings (objects with ``controller``), seed order.
+    sim3 : mapping
+        ``{scenario: {kind: Runs}}`` of :func:`tuned_runs`, one run per seed.
+
+    Returns
+    -------
+    list of ScenarioCheck
+    """
+    from flexjoint_mj.twin.tuning import mujoco_mrse
+
+    checks = []
+    for scenario_name, by_kind in sim3.items():
+        scenario = get_scenario(scenario_name)
+        for name, runs in by_kind.items():
+            for index, tuning in enumerate(tunings[name]):
+                twin = float(runs.mrse[index])
+                mujoco = mujoco_mrse(tuning.controller, scenario)
+                gap = (abs(mujoco / twin - 1.0) if math.isfinite(twin) and twin > 0
+                       else math.nan)
+                checks.append(ScenarioCheck(name, index, scenario_name, twin, mujoco, gap))
+    return checks

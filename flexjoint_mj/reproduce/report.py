@@ -266,6 +266,8 @@ def results_dict(results: StudyResults, *, figures: Sequence[Mapping[str, str]] 
                      "it2_minus_t1": _grid_difference(results.grid)},
             "mujoco_crosscheck": [c.__dict__ for c in results.crosschecks],
             "largest_relative_gap": max(gaps) if gaps else None,
+            "scenario_crosscheck": [c.__dict__ for c in results.scenario_checks],
+            "largest_scenario_gap": _largest_scenario_gaps(results),
         },
         "claims": [c.to_dict() for c in results.claims],
         "verdict_counts": {v: sum(c.verdict == v for c in results.claims)
@@ -951,6 +953,18 @@ def _baselines_section(results: StudyResults) -> list[str]:
     ]
 
 
+def _largest_scenario_gaps(results: StudyResults) -> dict[str, dict[str, float | None]]:
+    """Return ``{kind: {scenario: largest relative twin/MuJoCo gap over the seeds}}``."""
+    largest: dict[str, dict[str, float | None]] = {}
+    for check in results.scenario_checks:
+        row = largest.setdefault(check.kind, {})
+        gap = check.relative_gap if math.isfinite(check.relative_gap) else None
+        previous = row.get(check.scenario)
+        if check.scenario not in row or (gap is not None and (previous is None or gap > previous)):
+            row[check.scenario] = gap
+    return largest
+
+
 def _robustness_section(results: StudyResults, figures, payload) -> list[str]:
     sample = results.monte_carlo
     robustness = results.settings.robustness
@@ -965,6 +979,11 @@ def _robustness_section(results: StudyResults, figures, payload) -> list[str]:
     checks = [[study_kind(c.kind).title, str(c.draw), _f(c.twin_mrse, 6), _f(c.mujoco_mrse, 6),
                _f(c.relative_gap, 2)] for c in results.crosschecks]
     largest = payload["robustness"]["largest_relative_gap"]
+    by_kind = payload["robustness"]["largest_scenario_gap"]
+    scenarios = list(dict.fromkeys(c.scenario for c in results.scenario_checks))
+    scenario_rows = [[study_kind(kind).title] + [_f(by_kind.get(kind, {}).get(name), 2)
+                                                for name in scenarios]
+                     for kind in kinds_in(results)]
     grid_rows = []
     difference = _grid_difference(results.grid)
     if difference is not None:
@@ -1009,6 +1028,15 @@ def _robustness_section(results: StudyResults, figures, payload) -> list[str]:
         f"`closed_loop.run`; largest relative MRSE gap to the twin: **{_f(largest, 2)}**.",
         "",
         _table(["kind", "draw", "twin MRSE (rad)", "MuJoCo MRSE (rad)", "relative gap"], checks),
+        "",
+        "**Every tuned seed on MuJoCo, scenario by scenario.** The numbers of Simulation 3 "
+        "re-run per step on `MujocoPlant` (nominal plant); largest relative MRSE gap to the "
+        "twin over the seeds. The tracking scenario holds the links still between moves, "
+        "where the stiff friction (ε = 1e-3 rad/s) at the 0.5 ms step makes a closed loop "
+        "sensitive to rounding, and chattering controllers amplify it; gaps well above "
+        "1e-6 mark numbers that depend on rounding at that size.",
+        "",
+        _table(["kind"] + list(scenarios), scenario_rows),
     ]
 
 

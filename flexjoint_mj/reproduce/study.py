@@ -19,7 +19,7 @@ from flexjoint_mj.params import PAPER_PLANT
 from flexjoint_mj.reproduce import claims as rules
 from flexjoint_mj.reproduce import experiments
 from flexjoint_mj.reproduce.claims import Claim
-from flexjoint_mj.reproduce.experiments import CrossCheck, MonteCarlo, Runs
+from flexjoint_mj.reproduce.experiments import CrossCheck, MonteCarlo, Runs, ScenarioCheck
 from flexjoint_mj.reproduce.settings import STUDY_KINDS, StudySettings
 from flexjoint_mj.reproduce.tuning import Tuning, best_tuning, shipped_tunings, tune_all
 
@@ -85,6 +85,8 @@ class StudyResults:
         Kind name to MRSE over amplitude x delay, shape (seeds, amplitudes, delays), rad.
     crosschecks : list of CrossCheck
         Monte-Carlo plants re-run on MuJoCo.
+    scenario_checks : list of ScenarioCheck
+        Every tuned seed of Simulation 3 re-run on MuJoCo, per scenario.
     claims : list of Claim
         The verdicts.
     timings : dict of str to float
@@ -102,6 +104,7 @@ class StudyResults:
     monte_carlo: MonteCarlo
     grid: Mapping[str, np.ndarray]
     crosschecks: list[CrossCheck]
+    scenario_checks: list[ScenarioCheck]
     claims: list[Claim]
     timings: Mapping[str, float]
 
@@ -223,12 +226,14 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
     stage("mujoco check")
     checks = experiments.mujoco_crosscheck({k: (keep[k], best[k]) for k in best}, sample,
                                            robustness.mujoco_checks)
+    scenario_checks = experiments.scenario_crosscheck(tunings, sim3)
     stage("claims")
     verdicts = judge(sim1, sim2, sim3, table5, sim5, settings)
     stage(None)
     return StudyResults(settings=settings, tunings=tunings, best=best, sim1=sim1, sim2=sim2,
                         sim3=sim3, table5=table5, sim5=sim5, monte_carlo=sample, grid=grid,
-                        crosschecks=checks, claims=verdicts, timings=timings)
+                        crosschecks=checks, scenario_checks=scenario_checks,
+                        claims=verdicts, timings=timings)
 
 
 def kinds_in(results: StudyResults) -> tuple[str, ...]:
