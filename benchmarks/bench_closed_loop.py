@@ -22,14 +22,7 @@ from flexjoint_mj.controllers import shipped_controller
 from flexjoint_mj.plant import AnalyticPlant, MujocoPlant
 from flexjoint_mj.scenarios import get_scenario
 
-
-def _best_of(repeat: int, function) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
+from _timing import timed  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 
 def _per_call_us(function, calls: int = 2000) -> float:
@@ -59,8 +52,7 @@ def main() -> None:
         for name, make in (("mujoco", MujocoPlant), ("analytic", AnalyticPlant)):
             plant = make()
             closed_loop.run(plant, controller, scenario)  # warm-up (numba caches)
-            seconds = _best_of(args.repeat,
-                               lambda: closed_loop.run(plant, controller, scenario))
+            seconds = timed(lambda: closed_loop.run(plant, controller, scenario), args.repeat)
             plant.reset(x)
             plant_us = _per_call_us(lambda: plant.step([1.0, -1.0]), calls=1000)
             per_step_us = seconds / steps * 1e6

@@ -35,20 +35,12 @@ from flexjoint_mj.scenarios import get_scenario, with_duration
 from flexjoint_mj.search_space import search_space
 from flexjoint_mj.twin import ControllerBatch, simulate_batch
 
+from _timing import timed  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+
 BATCH = 150  # particles of the paper's swarm, Simulation 3
 DURATION_S = 10.0  # s, section 7
 # A stable IT2 controller (NOTES.md: Kp = 150 k0 k1 ~ 37 V/rad, Kd = 10 k0 k2 ~ 1 V·s/rad).
 STABLE_IT2 = np.array(([-1.0, 0.3, 0.5, 0.0, 0.3, 0.5, 1.0, 0.3, 0.5] * 2 + [0.05, 0.02, 5.0]) * 2)
-
-
-def timed(function, repeat: int = 3) -> float:
-    """Best wall time of ``repeat`` calls, s."""
-    best = np.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 class PyIT2FLSController:
