@@ -56,7 +56,7 @@ import os
 import pathlib
 import signal
 import zipfile
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -279,9 +279,37 @@ def _evaluate(fun, positions: np.ndarray) -> np.ndarray:
     return costs
 
 
-def _settings(lower, upper, particles, c1, c2, seed) -> dict:
+def _settings(lower, upper, particles, c1, c2, seed, metadata) -> dict:
     return {"particles": particles, "dims": int(lower.size), "c1": float(c1),
-            "c2": float(c2), "seed": seed, "lower": lower.tolist(), "upper": upper.tolist()}
+            "c2": float(c2), "seed": seed, "lower": lower.tolist(), "upper": upper.tolist(),
+            "metadata": _plain_json("metadata", metadata)}
+
+
+def _plain_json(name: str, value):
+    # Stored in the checkpoint's JSON header and compared after a round trip, so it
+    # must survive one unchanged (tuples become lists, which is what is compared).
+    if value is None:
+        return None
+    try:
+        return json.loads(json.dumps(value, allow_nan=False))
+    except (TypeError, ValueError) as error:
+        raise ValueError(f"{name} must be plain JSON data (dicts, lists, strings, finite "
+                         f"numbers): {error}") from None
+
+
+def _differences(saved: dict, settings: dict) -> list[str]:
+    differing = []
+    for name, now in settings.items():
+        before = saved.get(name)
+        if before == now:
+            continue
+        if name == "metadata" and isinstance(before, dict) and isinstance(now, dict):
+            differing += [f"{key} {before.get(key)!r} there, {now.get(key)!r} now"
+                          for key in sorted(set(before) | set(now))
+                          if before.get(key) != now.get(key)]
+        else:
+            differing.append(f"{name} {before!r} there, {now!r} now")
+    return differing
 
 
 def _save_checkpoint(path: pathlib.Path, settings: dict, swarm: _Swarm,
@@ -323,11 +351,9 @@ def _load_checkpoint(path: pathlib.Path, settings: dict,
             f"PSO checkpoint {str(path)!r} has version {header.get('version')!r}; "
             f"this version reads {_CHECKPOINT_VERSION}"
         )
-    saved = header.get("settings", {})
-    differing = [name for name in settings if saved.get(name) != settings[name]]
+    differing = _differences(header.get("settings", {}), settings)
     if differing:
-        details = "; ".join(f"{name}: checkpoint {saved.get(name)!r}, now {settings[name]!r}"
-                            for name in differing)
+        details = "; ".join(differing)
         raise ValueError(
             f"PSO checkpoint {str(path)!r} was written with other settings ({details}); "
             "resume with the same settings or start afresh with another checkpoint path"
@@ -420,7 +446,8 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *,
              particles: int = PAPER_PARTICLES, iterations: int = PAPER_ITERATIONS,
              c1: float = PAPER_C1, c2: float = PAPER_C2, seed: int = 0,
              callback: Callable[[PSOIteration], bool | None] | None = None,
-             checkpoint: str | os.PathLike | None = None) -> PSOResult:
+             checkpoint: str | os.PathLike | None = None,
+             metadata: Any = None) -> PSOResult:
     """Minimise a batched objective over a box with constriction PSO and return the best point.
 
     Parameters
@@ -449,7 +476,11 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *,
     checkpoint : str or os.PathLike, optional
         File holding the run's state, rewritten atomically after every iteration.
         If it exists when the run starts, the run resumes from it; its settings
-        (bounds, particles, dims, c1, c2, seed) must equal these.
+        (bounds, particles, dims, c1, c2, seed, metadata) must equal these.
+    metadata : JSON-ready data, optional
+        What the objective is (scenario, controller kind, ...), stored in the
+        checkpoint and compared on resume like the swarm's own settings, so that a
+        checkpoint of another problem is refused rather than resumed.
 
     Returns
     -------
@@ -469,7 +500,7 @@ def minimize(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *,
     iterations = _count("iterations", iterations)
     seed = _seed(seed)
     chi = constriction(c1, c2)
-    settings = _settings(lower, upper, particles, c1, c2, seed)
+    settings = _settings(lower, upper, particles, c1, c2, seed, metadata)
     rng = np.random.default_rng(seed)
     path = None if checkpoint is None else pathlib.Path(checkpoint)
 

@@ -23,9 +23,8 @@ run counts its own part only), ``seed``, ``resumed``, ``settings``, ``search_spa
 ``parameters`` (the ``--out`` content), ``mujoco_check`` (``mrse_twin``,
 ``mrse_mujoco``, ``relative_gap``, ``seconds``) and ``version``.
 
-``--checkpoint FILE`` keeps the swarm's state after every iteration (and the tune
-settings beside it, in ``FILE.tune.json``, so that a resume with other settings is
-refused). Ctrl-C lets the iteration in progress finish, keeps the checkpoint, and
+``--checkpoint FILE`` keeps the swarm's state after every iteration, with the tune
+settings in it, so that a resume with other settings is refused. Ctrl-C lets the iteration in progress finish, keeps the checkpoint, and
 exits with status 130; the same command then resumes where it stopped and ends
 exactly where an uninterrupted run ends.
 """
@@ -197,36 +196,9 @@ def _check_outputs(args) -> None:
             raise CommandError(f"--{name} {path}: is a directory; give a file name")
 
 
-def _sidecar(checkpoint: pathlib.Path) -> pathlib.Path:
-    return checkpoint.with_name(checkpoint.name + ".tune.json")
-
-
-def _prepare_checkpoint(checkpoint: pathlib.Path | None, settings: TuneSettings) -> bool:
-    """Check a checkpoint against the settings (or record them); return whether it resumes."""
-    if checkpoint is None:
-        return False
-    sidecar = _sidecar(checkpoint)
-    wanted = {key: settings.to_dict()[key] for key in _RESUME_KEYS}
-    if checkpoint.exists():
-        try:
-            saved = json.loads(sidecar.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
-            raise CommandError(
-                f"--checkpoint {checkpoint}: its settings file {sidecar} is missing or "
-                "unreadable; remove the checkpoint or choose another path"
-            ) from None
-        differing = [key for key in _RESUME_KEYS if saved.get(key) != wanted[key]]
-        if differing:
-            details = ", ".join(f"{key} {saved.get(key)!r} there, {wanted[key]!r} now"
-                                for key in differing)
-            raise CommandError(
-                f"--checkpoint {checkpoint} was written by another tune run ({details}); "
-                "resume with the same settings or choose another checkpoint path"
-            )
-        return True
-    checkpoint.parent.mkdir(parents=True, exist_ok=True)
-    _write_json(sidecar, wanted)
-    return False
+def _resume_metadata(settings: TuneSettings) -> dict:
+    """The tune settings a checkpoint must have been started with to be resumed."""
+    return {key: settings.to_dict()[key] for key in _RESUME_KEYS}
 
 
 def _write_json(path: pathlib.Path, payload: dict) -> None:
@@ -295,7 +267,9 @@ def _interrupted(settings: TuneSettings, checkpoint: pathlib.Path | None,
 def _main(args) -> int:
     settings, loop = _settings(args)
     _check_outputs(args)
-    resumed = _prepare_checkpoint(args.checkpoint, settings)
+    resumed = args.checkpoint is not None and args.checkpoint.exists()
+    if args.checkpoint is not None:
+        args.checkpoint.parent.mkdir(parents=True, exist_ok=True)
 
     from flexjoint_mj.fuzzy.files import save_controller
     from flexjoint_mj.pso import StopRequest
@@ -319,7 +293,8 @@ def _main(args) -> int:
                 disturbance=loop.disturbance, delay_s=loop.delay_s,
                 type_reduction=settings.type_reduction or "km",
                 gravity_compensation=bool(settings.gravity_compensation),
-                threads=settings.threads, checkpoint=args.checkpoint, callback=callback)
+                threads=settings.threads, checkpoint=args.checkpoint, callback=callback,
+                metadata=_resume_metadata(settings))
     except KeyboardInterrupt:
         close()
         return _interrupted(settings, args.checkpoint, last["iteration"])

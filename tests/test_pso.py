@@ -314,3 +314,21 @@ def test_bad_settings_are_refused(kwargs, message):
 def test_an_objective_of_the_wrong_shape_is_refused():
     with pytest.raises(ValueError, match=r"one cost per particle"):
         minimize(lambda x: np.zeros((len(x), 1)), [0.0], [1.0], particles=3, iterations=2)
+
+
+def test_checkpoint_of_another_problem_is_refused_by_its_metadata(tmp_path):
+    # The caller's description of the objective is part of the checkpoint: a resume
+    # with the same swarm settings but another problem must not mix the two.
+    path = tmp_path / "swarm.npz"
+    lower, upper = np.full(2, -1.0), np.full(2, 1.0)
+    sphere = lambda x: np.sum(x * x, axis=1)  # noqa: E731
+    minimize(sphere, lower, upper, particles=4, iterations=2, checkpoint=path,
+             metadata={"scenario": "setpoint", "duration_s": 10.0})
+    with pytest.raises(ValueError, match="scenario 'setpoint' there, 'sine' now"):
+        minimize(sphere, lower, upper, particles=4, iterations=3, checkpoint=path,
+                 metadata={"scenario": "sine", "duration_s": 10.0})
+    resumed = minimize(sphere, lower, upper, particles=4, iterations=3, checkpoint=path,
+                       metadata={"scenario": "setpoint", "duration_s": 10.0})
+    assert resumed.iterations == 3
+    with pytest.raises(ValueError, match="plain JSON"):
+        minimize(sphere, lower, upper, particles=4, iterations=1, metadata={"f": object()})

@@ -5,8 +5,8 @@ for each kind of :data:`~flexjoint_mj.reproduce.settings.STUDY_KINDS` and each s
 with the same budget for every kind. Each finished tuning is a parameter file in the
 cache folder, ``<kind>-seed<N>.json`` (loadable by ``simulate --params``), whose
 ``"meta"`` records the settings, the best cost and the convergence history; an
-unfinished one leaves its PSO checkpoint ``<kind>-seed<N>.pso.npz`` (with the
-settings beside it, ``.pso.json``), from which the next run resumes, ending bit for
+unfinished one leaves its PSO checkpoint ``<kind>-seed<N>.pso.npz`` (which records
+the tuning's settings), from which the next run resumes, ending bit for
 bit where an uninterrupted run ends. A cached file or checkpoint made with other
 settings is refused, never silently mixed in.
 
@@ -101,12 +101,11 @@ def cache_paths(folder: pathlib.Path, kind: StudyKind, seed: int) -> dict[str, p
     Returns
     -------
     dict
-        ``"result"`` (parameter file), ``"checkpoint"`` (PSO state) and ``"settings"``
-        (what the checkpoint was started with).
+        ``"result"`` (parameter file) and ``"checkpoint"`` (PSO state, which keeps the
+        tuning's identity and refuses a resume with another).
     """
     stem = f"{kind.name}-seed{seed}"
-    return {"result": folder / f"{stem}.json", "checkpoint": folder / f"{stem}.pso.npz",
-            "settings": folder / f"{stem}.pso.json"}
+    return {"result": folder / f"{stem}.json", "checkpoint": folder / f"{stem}.pso.npz"}
 
 
 def _identity(kind: StudyKind, seed: int, settings: TuningSettings) -> dict[str, Any]:
@@ -181,17 +180,6 @@ def load_tuning(path: pathlib.Path, kind: StudyKind, *, source: str,
                   wall_s=_number(meta.get("wall_s")), source=source, path=path)
 
 
-def _checkpoint_ready(paths: dict[str, pathlib.Path], identity: dict[str, Any]) -> None:
-    """Refuse a checkpoint of other settings; record the settings of a new one."""
-    if paths["checkpoint"].exists():
-        saved = _read_json(paths["settings"]) if paths["settings"].exists() else None
-        if saved != identity:
-            raise ValueError(f"{paths['checkpoint']}: was started with other settings (or "
-                             "without its .pso.json); remove both to start that tuning afresh")
-        return
-    paths["settings"].write_text(json.dumps(identity, indent=2) + "\n", encoding="utf-8")
-
-
 def ship_meta(tuning: Tuning, *, seeds: int) -> dict[str, Any]:
     """Return the ``"meta"`` of a shipped file: the best seed of ``seeds`` for its kind."""
     return {"command": f"{COMMAND} --seeds {seeds}", "study_kind": tuning.kind.name,
@@ -251,7 +239,6 @@ def tune_all(settings: TuningSettings, folder: pathlib.Path, *, threads: int | N
                 tunings[kind.name].append(load_tuning(paths["result"], kind, source="cache",
                                                       expected=identity))
                 continue
-            _checkpoint_ready(paths, identity)
             if on_start is not None:
                 on_start(kind, seed, "resume" if paths["checkpoint"].exists() else "new")
 
@@ -265,7 +252,7 @@ def tune_all(settings: TuningSettings, folder: pathlib.Path, *, threads: int | N
                 kind.controller, scenario, particles=settings.particles,
                 iterations=settings.iterations, seed=seed, c1=settings.c1, c2=settings.c2,
                 gravity_compensation=kind.gravity_compensation, threads=threads,
-                checkpoint=paths["checkpoint"], callback=callback)
+                checkpoint=paths["checkpoint"], callback=callback, metadata=identity)
             wall_s = time.perf_counter() - start
             if outcome.pso.stopped_early:
                 raise TuningInterrupted(kind.name, seed, outcome.pso.iterations,

@@ -144,7 +144,8 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
                     gravity_compensation: bool = False, params: PlantParams | None = None,
                     space: SearchSpace | None = None, threads: int | None = None,
                     checkpoint: str | os.PathLike | None = None,
-                    callback: Callable | None = None, bounded: bool = True) -> TuneResult:
+                    callback: Callable | None = None, bounded: bool = True,
+                    metadata: Any = None) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin; return the best one.
 
     Parameters
@@ -178,6 +179,9 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
         PSO checkpoint, resumed when it exists (:func:`flexjoint_mj.pso.minimize`).
     callback : callable, optional
         Per-iteration callback of :func:`flexjoint_mj.pso.minimize`.
+    metadata : JSON-ready data, optional
+        The caller's description of the run, kept in the checkpoint and compared on
+        resume (:func:`flexjoint_mj.pso.minimize`).
     bounded : bool
         Stop each particle's run as soon as its MRSE is certain to exceed the
         particle's personal best (``mrse_caps`` of
@@ -200,7 +204,7 @@ def tune_controller(kind: str, scenario: Scenario, *, particles: int = PAPER_PAR
                                threads=threads, bounded=bounded)
     result = minimize(objective, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
-                      checkpoint=checkpoint)
+                      checkpoint=checkpoint, metadata=metadata)
     point = np.array(result.x)
     vector = space.decode(point)
     controller = build_controller(kind, vector, type_reduction=type_reduction,
