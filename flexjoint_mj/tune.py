@@ -74,7 +74,7 @@ from flexjoint_mj.cli import (
 from flexjoint_mj.feedforward import FEEDFORWARD_MODES
 from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
 from flexjoint_mj.jsonutil import json_number
-from flexjoint_mj.objectives import OBJECTIVES, ROBUST
+from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, OBJECTIVES, ROBUST
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
 from flexjoint_mj.sensors import IDEAL, SensorSettings
 
@@ -132,6 +132,10 @@ class TuneSettings:
         How the draws enter a scenario's cost, ``"worst"`` or ``"mean"``.
     weights : tuple of float or None
         Weight of each scenario in the cost (None: equal weights, the mean).
+    variation_weight : float or None
+        ``w`` of the deployable cost, rad/V (the command records the value it used;
+        None: the objective's default, and always with the paper's objective, which
+        has none).
     scheduler : str or None
         Where the swarm's batches ran: None (this process), ``"local"`` or a Dask
         scheduler's address; the result is the same wherever.
@@ -170,6 +174,7 @@ class TuneSettings:
     plant_error: float
     robust: str = "worst"
     weights: tuple[float, ...] | None = None
+    variation_weight: float | None = None
     scheduler: str | None = None
     plant: str = "twin"
     rotor_mount: str = "base"
@@ -229,6 +234,11 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--weights", metavar="W[,W...]", default=None,
                         help="deployable objective: weight of each --scenario in the cost "
                              "(default equal weights, the mean)")
+    parser.add_argument("--variation-weight", metavar="RAD_PER_V", type=float, default=None,
+                        help="deployable objective: weight w of the voltages' total "
+                             "variation in the cost, rad/V (default "
+                             f"{DEPLOYABLE_VARIATION_WEIGHT:g}: 300 V per motor in 10 s "
+                             "costs as much as 1.2e-3 rad of mean error)")
     parser.add_argument("--plant-error", metavar="FRACTION", type=float, default=0.2,
                         help="relative error of those draws, factors uniform in "
                              "[1 - F, 1 + F] on every constant but lengths and gear ratios "
@@ -302,6 +312,7 @@ def _settings(args) -> tuple[TuneSettings, Any]:
         raise CommandError(f"--robust {args.robust} says how plant draws enter the cost: "
                            f"give --plants N too")
     weights = _weights(args.weights, loop.scenarios, args.objective)
+    variation_weight = _variation_weight(args.variation_weight, args.objective)
     feedforward = args.feedforward or ("flatness" if args.objective == "deployable" else "none")
     if args.rotor_mount != "base" and args.plant == "twin":
         raise CommandError(f"--rotor-mount {args.rotor_mount} (rotor 2 on link 1) is a MuJoCo "
@@ -323,7 +334,8 @@ def _settings(args) -> tuple[TuneSettings, Any]:
                               if "gravity_compensation" in options else None),
         threads=args.threads, objective=args.objective, feedforward=feedforward,
         plants=args.plants, plant_error=float(args.plant_error),
-        robust=args.robust or "worst", weights=weights, scheduler=args.scheduler,
+        robust=args.robust or "worst", weights=weights, variation_weight=variation_weight,
+        scheduler=args.scheduler,
         plant=args.plant, rotor_mount=args.rotor_mount,
         integrator=resolve_integrator("auto", params.coulomb_eps),
         plant_params=params.to_dict(),
@@ -331,6 +343,20 @@ def _settings(args) -> tuple[TuneSettings, Any]:
         sensors=sensors,
     )
     return settings, loop, params
+
+
+def _variation_weight(value: float | None, objective_name: str) -> float | None:
+    """``--variation-weight``: finite and >= 0, deployable objective only."""
+    if objective_name != "deployable":
+        if value is not None:
+            raise CommandError("--variation-weight needs --objective deployable (the paper's "
+                               "cost is the MRSE alone)")
+        return None
+    if value is None:
+        return DEPLOYABLE_VARIATION_WEIGHT
+    if not (math.isfinite(value) and value >= 0.0):
+        raise CommandError(f"--variation-weight {value}: give a weight >= 0 rad/V")
+    return float(value)
 
 
 def _weights(text: str | None, scenarios, objective_name: str) -> tuple[float, ...] | None:
@@ -416,11 +442,14 @@ def _check_size(settings: TuneSettings, loop) -> None:
 
 
 def _objective_options(settings: TuneSettings) -> dict:
-    """The plant draws of the deployable objective (the paper's cost has none)."""
+    """The deployable objective's draws, scenario and variation weights (the paper's: none)."""
     if settings.objective != "deployable":
         return {}
-    return {"draws": settings.plants, "plant_error": settings.plant_error,
-            "robust": settings.robust, "scenario_weights": settings.weights}
+    options = {"draws": settings.plants, "plant_error": settings.plant_error,
+               "robust": settings.robust, "scenario_weights": settings.weights}
+    if settings.variation_weight is not None:
+        options["variation_weight"] = settings.variation_weight
+    return options
 
 
 def _resume_metadata(settings: TuneSettings) -> dict:
@@ -431,7 +460,10 @@ def _resume_metadata(settings: TuneSettings) -> dict:
     """
     keys = [key for key in _RESUME_KEYS
             if key != "sensors" or not settings.sensors.ideal]
-    return {key: settings.to_dict()[key] for key in keys}
+    metadata = {key: settings.to_dict()[key] for key in keys}
+    if settings.variation_weight not in (None, DEPLOYABLE_VARIATION_WEIGHT):
+        metadata["variation_weight"] = settings.variation_weight
+    return metadata
 
 
 def _progress(settings: TuneSettings):

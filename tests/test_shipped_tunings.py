@@ -14,7 +14,7 @@ from flexjoint_mj.acceptance import (
     sine_figures,
 )
 from flexjoint_mj.controllers import TUNED_DIR, shipped_controller
-from flexjoint_mj.objectives import deployable_objective
+from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, deployable_objective
 from flexjoint_mj.scenarios import get_scenario
 from flexjoint_mj.tuning import objective_terms
 
@@ -53,7 +53,10 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
     settings = meta["settings"]
     # Recomputed from the controller the file holds, with the objective it names.
     draws = settings.get("plants", 0) or 0
-    goal = deployable_objective(draws=draws, plant_error=settings.get("plant_error", 0.2))
+    weight = settings.get("variation_weight")  # absent: files from before the flag
+    goal = deployable_objective(draws=draws, plant_error=settings.get("plant_error", 0.2),
+                                variation_weight=(DEPLOYABLE_VARIATION_WEIGHT if weight is None
+                                                  else weight))
     from flexjoint_mj.sensors import SensorSettings
 
     sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings

@@ -15,6 +15,7 @@ import pytest
 from flexjoint_mj.baselines import PDController
 from flexjoint_mj.fuzzy import FuzzyController
 from flexjoint_mj.kinds import get_kind, load_controller
+from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT
 from flexjoint_mj.scenarios import get_scenario, with_duration
 from flexjoint_mj.search_space import search_space
 from flexjoint_mj.tune import main
@@ -151,6 +152,9 @@ def test_cli_tunes_a_gravity_compensated_pd(tmp_path, capsys):
     ["--controller", "it2", "--out", "OUT.txt"],
     ["--controller", "it2", "--plot", "OUT.jpg"],
     ["--controller", "it2", "--json", "OUT.json", "--out", "OUT.json"],
+    ["--controller", "pd", "--variation-weight", "-0.01"],
+    ["--controller", "pd", "--variation-weight", "nan"],
+    ["--controller", "pd", "--variation-weight", "0.03", "--objective", "paper"],
 ])
 def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -176,6 +180,45 @@ def test_a_checkpoint_of_other_settings_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "scenario 'setpoint' there, 'sine' now" in err[0]
     assert checkpoint.read_bytes() == before
+
+
+def test_the_variation_weight_is_the_costs_and_the_records(tmp_path, capsys):
+    reports = {}
+    for weight in (None, "0.02", "0.05"):
+        report = tmp_path / f"{weight}.json"
+        extra = [] if weight is None else ["--variation-weight", weight]
+        assert main(["--controller", "pd", *SHORT, "--json", str(report), *extra]) == 0
+        reports[weight] = json.loads(report.read_text())
+    capsys.readouterr()
+    # The default is the objective's own weight, recorded as the number it is.
+    assert reports[None]["settings"]["variation_weight"] == DEPLOYABLE_VARIATION_WEIGHT == 0.02
+    assert reports[None]["best_cost"] == reports["0.02"]["best_cost"]
+    # Each run's cost is its MRSE plus w times both motors' total variation over the
+    # N + 1 = 1001 samples of the 1 s run (1e-12: the two sums' rounding), and the best
+    # cost is the worst of the plant and its nudge, as the terms recompute it.
+    for weight, data in reports.items():
+        w = float(weight or DEPLOYABLE_VARIATION_WEIGHT)
+        assert data["settings"]["variation_weight"] == w
+        runs = data["terms"]["scenarios"]["setpoint"]["plants"]
+        for run in runs.values():
+            assert run["cost"] == pytest.approx(
+                run["mrse"] + w * sum(run["total_variation"]) / 1001, rel=1e-12)
+        assert data["best_cost"] == pytest.approx(max(r["cost"] for r in runs.values()),
+                                                  rel=1e-12)
+        assert sum(runs["nominal"]["total_variation"]) > 0.0  # so w is tested at all
+
+
+def test_a_checkpoint_keeps_its_variation_weight(tmp_path, capsys):
+    checkpoint = tmp_path / "swarm.npz"
+    assert main(["--controller", "pd", *SHORT, "--checkpoint", str(checkpoint)]) == 0
+    # The default weight spelled out is the same swarm: it resumes.
+    assert main(["--controller", "pd", *SHORT, "--checkpoint", str(checkpoint),
+                 "--variation-weight", "0.02"]) == 0
+    capsys.readouterr()
+    status = main(["--controller", "pd", *SHORT, "--checkpoint", str(checkpoint),
+                   "--variation-weight", "0.03"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "variation_weight" in err[0]
 
 
 def test_ctrl_c_keeps_a_checkpoint_that_resumes_to_the_uninterrupted_result(tmp_path):
