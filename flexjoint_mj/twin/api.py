@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import math
+import numbers
 from collections.abc import Iterator, Sequence
 from typing import Any
 
@@ -159,7 +160,9 @@ class BatchResult:
         read = state[:, [0, 1, 4, 5]] if sensed is None else sensed[:, [0, 1, 4, 5]]
         measured = read[rows]
         failed = bool(self.failed[index])
-        meta = dict(self.meta, run_index=index if isinstance(index, int) else list(index),
+        # A numpy integer (an argsort's element) is one index, like an int.
+        single = isinstance(index, numbers.Integral)
+        meta = dict(self.meta, run_index=int(index) if single else [int(i) for i in index],
                     stop_time_s=float(self.failure_time_s[index]) if failed else None)
         return Trajectory(time_s=self.time_s, q_ref=self.q_ref, dq_ref=self.dq_ref,
                           state=state, measured=measured, voltage=self.voltage[index],
