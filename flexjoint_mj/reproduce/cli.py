@@ -39,6 +39,7 @@ from flexjoint_mj.cli import (
     run_command,
     sensors_from_args,
 )
+from flexjoint_mj.feedforward import FEEDFORWARD_MODES
 from flexjoint_mj.interrupts import Interrupted, handling_signals
 
 __all__ = ["main", "build_parser", "PROG", "DEFAULT_OUT"]
@@ -74,6 +75,12 @@ def build_parser() -> OneLineParser:
                         help="also write results.json to FILE")
     parser.add_argument("--no-videos", action="store_true",
                         help="full run: do not film T1 against IT2")
+    parser.add_argument("--feedforward", choices=FEEDFORWARD_MODES, default=None,
+                        help="reference feed-forward of every procedure's tunings and every "
+                             "run, overriding each procedure's own (default: the paper's "
+                             "none, the deployable ones' flatness); under flatness the "
+                             "gravity-compensated PD is left out (the feed-forward holds "
+                             "the gravity voltage)")
     add_scheduler_argument(parser)
     add_plant_arguments(parser, rotor_mount=False)
     add_sensor_arguments(parser)
@@ -115,7 +122,7 @@ def _settings(args):
         raise CommandError(f"--out {args.out}: is a file; give a folder")
     plant = {"plant": plant_from_args(args),
              "plant_file": None if args.plant_params is None else str(args.plant_params),
-             "sensors": sensors_from_args(args)}
+             "sensors": sensors_from_args(args), "feedforward": args.feedforward}
     if args.quick:
         return quick_settings(threads=args.threads, **plant)
     settings = full_settings(seeds=seeds, threads=args.threads, **plant)
@@ -206,10 +213,9 @@ def _progress(interrupts: _Interrupts):
 def _reserve(outputs, args, settings) -> None:
     """Check and stage the outputs known before the study: the report, results.json, --json."""
     from flexjoint_mj.controllers import TUNED_DIR
-    from flexjoint_mj.reproduce.settings import STUDY_KINDS
 
     if settings.quick:
-        for kind in STUDY_KINDS:
+        for kind in settings.paper_kinds():
             outputs.add_input("a shipped tuning", TUNED_DIR / f"{kind.name}.json")
     outputs.prepare(f"--out {args.out}", args.out)
     outputs.reserve("--out", args.out / "results.json", (".json",))
@@ -232,7 +238,8 @@ def _main(args, command: str) -> int:
 
         cache = args.out / "tunings"
         if not settings.quick:
-            check_cache(settings.tuning, cache, plant=settings.plant)
+            check_cache(settings.tuning, cache, kinds=settings.paper_kinds(),
+                        plant=settings.plant)
         second = cache / ("quick" if settings.quick else "")
         for procedure in settings.procedures:
             check_cache(procedure.tuning, second / procedure.name,
@@ -269,7 +276,7 @@ def _study(args, command: str, settings, outputs, executor) -> int:
                                 command=command, extra_json=args.json,
                                 on_stage=progress.report_stage, outputs=outputs)
         if not settings.quick:
-            _write_best(results, args.out, settings.tuning.seeds, outputs)
+            _write_best(results, args.out, settings, outputs)
         outputs.commit()
     for claim in results.claims:
         print(f"{claim.verdict:>15}  {claim.claim}")
@@ -280,11 +287,13 @@ def _study(args, command: str, settings, outputs, executor) -> int:
     return 0
 
 
-def _write_best(results, out_dir: pathlib.Path, seeds: int, outputs) -> None:
+def _write_best(results, out_dir: pathlib.Path, settings, outputs) -> None:
     """Write each kind's best seed to ``DIR/best/<kind>.json``, ready to ship."""
     from flexjoint_mj.controllers import save_controller
     from flexjoint_mj.reproduce.tuning import ship_meta
 
     for name, tuning in results.best.items():
         staged = outputs.reserve("--out", out_dir / "best" / f"{name}.json", (".json",))
-        save_controller(tuning.controller, staged, meta=ship_meta(tuning, seeds=seeds))
+        save_controller(tuning.controller, staged,
+                        meta=ship_meta(tuning, seeds=settings.tuning.seeds,
+                                       feedforward=settings.feedforward_override))

@@ -151,8 +151,8 @@ def run_controllers(label: str, controllers: Sequence[Any], scenario: Scenario, 
 
 
 def preset_runs(scenario_name: str, readings: Sequence[str], *,
-                params: PlantParams | None = None,
-                threads: int | None = None) -> dict[str, dict[str, Runs]]:
+                params: PlantParams | None = None, threads: int | None = None,
+                feedforward: str = "none") -> dict[str, dict[str, Runs]]:
     """Return T1 and IT2 with the paper's Table 3 presets on a scenario (Simulations 1, 2).
 
     Parameters
@@ -165,6 +165,8 @@ def preset_runs(scenario_name: str, readings: Sequence[str], *,
         The plant (default the paper's).
     threads : int, optional
         Twin worker threads.
+    feedforward : {"none", "flatness"}
+        The presets' reference feed-forward (the paper's: none; ``--feedforward``).
 
     Returns
     -------
@@ -172,9 +174,11 @@ def preset_runs(scenario_name: str, readings: Sequence[str], *,
         ``{reading: {"t1": Runs, "it2": Runs}}``, recorded, the run kept (index 0).
     """
     from flexjoint_mj.fuzzy.presets import preset
+    from flexjoint_mj.kinds.files import with_feedforward
 
     scenario = get_scenario(scenario_name)
-    return {reading: {kind: run_controllers(kind, [preset(reading, kind)], scenario,
+    return {reading: {kind: run_controllers(kind, [with_feedforward(preset(reading, kind),
+                                                                    feedforward)], scenario,
                                             params=params, record=True, keep=(0,),
                                             threads=threads)
                       for kind in ("t1", "it2")}

@@ -5,10 +5,11 @@ The paper tunes on the set-point MRSE alone (Simulation 3); that lets the swarm 
 chattering loops whose MRSE is rounding luck. The second procedure tunes every kind
 with the deployable objective (:mod:`flexjoint_mj.objectives`: MRSE plus weighted
 voltage variation, worst over the plant and a physically identical nudge) and flatness
-feed-forward, on the same set point, so that the paper's set-point claims can be judged
-again under it with the same rules; the third tunes T1 and IT2 on plant draws too, so
-that the paper's credit of robustness to IT2's footprint of uncertainty meets a fair
-test (both kinds tuned for robustness, then run on plants neither was tuned on).
+feed-forward (``--feedforward`` overrides every procedure's), on the same set point, so
+that the paper's set-point claims can be judged again under it with the same rules;
+the third tunes T1 and IT2 on plant draws too, so that the paper's credit of
+robustness to IT2's footprint of uncertainty meets a fair test (both kinds tuned for
+robustness, then run on plants neither was tuned on).
 
 :func:`evaluate_procedure` runs one procedure's tunings through the set-ups those
 claims use (the set point recorded, Table 5, Simulation 5, the study's Monte-Carlo
@@ -64,6 +65,9 @@ class ProcedureResults:
         Name in the report.
     tuning : TuningSettings or None
         Its swarm and objective (None: the shipped paper files of ``--quick``).
+    feedforward : {"none", "flatness"}
+        The feed-forward its controllers ran with (its tuning's; for the shipped
+        files, none unless ``--feedforward`` overrode it).
     tunings : dict of str to list of Tuning
         Kind name to its tunings in seed order.
     best : dict of str to Tuning
@@ -86,6 +90,7 @@ class ProcedureResults:
     name: str
     title: str
     tuning: TuningSettings | None
+    feedforward: str
     tunings: Mapping[str, list[Any]]
     best: Mapping[str, Any]
     setpoint: Mapping[str, Runs]
@@ -149,6 +154,7 @@ def evaluate_procedure(name: str, title: str, tuning: TuningSettings | None,
                        table5: Mapping[str, np.ndarray] | None = None,
                        sim5: Mapping[float, Mapping[str, Runs]] | None = None,
                        monte_carlo: MonteCarlo | None = None,
+                       feedforward: str | None = None,
                        executor: Any = None) -> ProcedureResults:
     """Run one procedure's tunings through the claims' set-ups; judge them.
 
@@ -169,13 +175,26 @@ def evaluate_procedure(name: str, title: str, tuning: TuningSettings | None,
         The study (amplitudes, delays, Monte-Carlo draws, threads).
     setpoint, table5, sim5, monte_carlo : optional
         Results of the study's own stages for these tunings.
+    feedforward : {None, "none", "flatness"}
+        The feed-forward the tunings' controllers carry; default the tuning's, needed
+        when ``tuning`` is None.
     executor : executor, optional
         Where the batches go (:mod:`flexjoint_mj.cluster`); default here.
 
     Returns
     -------
     ProcedureResults
+
+    Raises
+    ------
+    ValueError
+        When neither ``tuning`` nor ``feedforward`` says the feed-forward.
     """
+    if feedforward is None:
+        if tuning is None:
+            raise ValueError(f"procedure {name!r}: give its feed-forward when it has no "
+                             "tuning settings (shipped files)")
+        feedforward = tuning.feedforward
     threads = settings.threads
     robustness = settings.robustness
     plant = settings.plant
@@ -196,7 +215,8 @@ def evaluate_procedure(name: str, title: str, tuning: TuningSettings | None,
                                    robustness.seed + WIDE_SEED_OFFSET, fields=WIDE_FIELDS,
                                    base=plant, **farm)
     return ProcedureResults(
-        name=name, title=title, tuning=tuning, tunings=dict(tunings), best=dict(best),
+        name=name, title=title, tuning=tuning, feedforward=feedforward,
+        tunings=dict(tunings), best=dict(best),
         setpoint=dict(setpoint), table5=dict(table5), sim5=dict(sim5),
         monte_carlo=monte_carlo, wide=wide,
         claims=judge_procedure(setpoint, table5, sim5, monte_carlo, settings))

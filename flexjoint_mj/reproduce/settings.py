@@ -5,7 +5,9 @@
 paper procedure, the shipped tuned files as a single "seed", tiny tunings of the other
 procedures, a small robustness study). The kinds of controller the study tunes and
 compares are listed once, in :data:`STUDY_KINDS`; the tuning procedures beside the
-paper's, in :func:`second_procedures`.
+paper's, in :func:`second_procedures`. Each procedure has its own feed-forward (the
+paper's none, the others' flatness); ``--feedforward`` overrides them all
+(:attr:`StudySettings.feedforward_override`).
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import math
 import numbers
 from typing import Any
 
-from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.feedforward import FEEDFORWARD_MODES, check_feedforward
 from flexjoint_mj.objectives import OBJECTIVES, Objective, objective
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
@@ -31,9 +33,21 @@ __all__ = ["StudyKind", "STUDY_KINDS", "study_kind", "TuningSettings", "Robustne
            "MeasurementSettings", "MEASUREMENT_PROCEDURES", "QUICK_MEASUREMENT", "Procedure",
            "PROCEDURES", "second_procedures", "StudySettings", "full_settings",
            "quick_settings", "DEFAULT_SEEDS", "ROBUST_SEEDS", "ROBUST_DRAWS",
-           "ROBUST_PARTICLES", "ROBUST_ITERATIONS", "QUICK_PARTICLES", "QUICK_ITERATIONS"]
+           "ROBUST_PARTICLES", "ROBUST_ITERATIONS", "QUICK_PARTICLES", "QUICK_ITERATIONS",
+           "PAPER_FEEDFORWARD", "DEPLOYABLE_FEEDFORWARD", "feedforward_words"]
 
 DEFAULT_SEEDS = 5  # at least five PSO seeds per controller (docs/reproduction.md)
+
+PAPER_FEEDFORWARD = "none"
+"""The paper procedure's own feed-forward (Simulation 3 tunes feedback alone)."""
+
+DEPLOYABLE_FEEDFORWARD = "flatness"
+"""The own feed-forward of the procedures of :func:`second_procedures`."""
+
+
+def feedforward_words(mode: str) -> str:
+    """Return how a procedure's title names feed-forward ``mode`` ("no feed-forward")."""
+    return "no feed-forward" if check_feedforward(mode) == "none" else "feed-forward"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -64,6 +78,16 @@ class StudyKind:
     def options(self) -> dict[str, Any]:
         """The controller kind's options this study kind sets (none but the PD's compensation)."""
         return {"gravity_compensation": True} if self.gravity_compensation else {}
+
+    def takes_feedforward(self, mode: str) -> bool:
+        """Return whether this kind is tuned with feed-forward ``mode``.
+
+        Every kind but the gravity-compensated PD takes either mode. That one only takes
+        none: a flatness feed-forward already holds the static gravity voltage of the
+        reference (on a set point it is that voltage), so compensating it too would
+        apply it twice, and PD with the feed-forward is the plain PD baseline.
+        """
+        return check_feedforward(mode) == "none" or not self.gravity_compensation
 
 
 STUDY_KINDS = (
@@ -344,7 +368,7 @@ class Procedure:
                              f"{', '.join(PROCEDURES[1:])}")
         object.__setattr__(self, "kinds", tuple(self.kinds))
         for name in self.kinds:
-            if study_kind(name).gravity_compensation and self.tuning.feedforward != "none":
+            if not study_kind(name).takes_feedforward(self.tuning.feedforward):
                 raise ValueError(f"Procedure {self.name!r}: {name} with feed-forward holds the "
                                  "gravity voltage twice; tune pd with flatness instead")
 
@@ -362,17 +386,18 @@ def second_procedures(*, seeds: int = DEFAULT_SEEDS, robust_seeds: int = ROBUST_
                       particles: int = PAPER_PARTICLES, iterations: int = PAPER_ITERATIONS,
                       robust_particles: int = ROBUST_PARTICLES,
                       robust_iterations: int = ROBUST_ITERATIONS,
-                      robust_draws: int = ROBUST_DRAWS) -> tuple[Procedure, ...]:
+                      robust_draws: int = ROBUST_DRAWS,
+                      feedforward: str = DEPLOYABLE_FEEDFORWARD) -> tuple[Procedure, ...]:
     """Return the deployable procedure, its budget-matched control and the one on plant draws.
 
-    All tune on the set point with the deployable objective and flatness
-    feed-forward, so that the paper's set-point claims can be judged again under
-    them. The deployable one tunes t1, it2 and pd: a PD with flatness feed-forward
-    already holds the static gravity voltage on a set point (the feed-forward of a
-    constant reference is that voltage), so a gravity-compensated PD would be the
-    same law; the two differ only in where the ±40 V limit acts while the feedback
-    saturates (inside the controller, or on feedback plus feed-forward). The one on
-    plant draws tunes t1 and it2, the kinds whose robustness the paper credits to the
+    All tune on the set point with the deployable objective and (unless ``feedforward``
+    says otherwise) flatness feed-forward, so that the paper's set-point claims can be
+    judged again under them. The deployable one tunes t1, it2 and pd: a PD with flatness
+    feed-forward already holds the static gravity voltage on a set point (the
+    feed-forward of a constant reference is that voltage), so a gravity-compensated PD
+    would be the same law; the two differ only in where the ±40 V limit acts while the
+    feedback saturates (inside the controller, or on feedback plus feed-forward). The one
+    on plant draws tunes t1 and it2, the kinds whose robustness the paper credits to the
     footprint of uncertainty, at a smaller swarm (its evaluations cost three times
     the deployable ones); ``matched`` tunes them with the same swarm and seeds without
     draws, so that "tuning on draws helps" is judged at equal search budget.
@@ -389,6 +414,9 @@ def second_procedures(*, seeds: int = DEFAULT_SEEDS, robust_seeds: int = ROBUST_
         The swarm of the procedure on plant draws and of its control.
     robust_draws : int
         Plant draws in the cost of the procedure on plant draws.
+    feedforward : {"flatness", "none"}
+        The feed-forward of all three (default their own, flatness; ``--feedforward``).
+        Their kinds are the same under either mode.
 
     Returns
     -------
@@ -396,12 +424,12 @@ def second_procedures(*, seeds: int = DEFAULT_SEEDS, robust_seeds: int = ROBUST_
         ``deployable``, ``matched``, ``robust``.
     """
     deployable = TuningSettings(seeds=seeds, particles=particles, iterations=iterations,
-                                objective="deployable", feedforward="flatness")
+                                objective="deployable", feedforward=feedforward)
     matched = dataclasses.replace(deployable, seeds=robust_seeds, particles=robust_particles,
                                   iterations=robust_iterations)
     robust = dataclasses.replace(matched, draws=robust_draws)
     return (Procedure("deployable", "deployable (MRSE + voltage variation, nudge, "
-                      "feed-forward)", ("t1", "it2", "pd"), deployable),
+                      f"{feedforward_words(feedforward)})", ("t1", "it2", "pd"), deployable),
             Procedure("matched", "deployable at the swarm of the procedure on draws (its "
                       "control)", ("t1", "it2"), matched),
             Procedure("robust", f"tuned on {robust_draws} plant draws (deployable, ±"
@@ -445,6 +473,14 @@ class StudySettings:
         the paper's procedure). The base of the measurement section's levels
         (:meth:`measurement_base`); the tunings, and their cache identity, do not
         depend on it.
+    feedforward_override : {None, "none", "flatness"}
+        ``--feedforward``: the feed-forward of every procedure and every run, in place of
+        each procedure's own (None, the default: each its own, :data:`PAPER_FEEDFORWARD`
+        for the paper's, :data:`DEPLOYABLE_FEEDFORWARD` for the others). :attr:`tuning`
+        and every one of :attr:`procedures` must carry it
+        (:func:`full_settings` and :func:`quick_settings` build them so); ``--quick``
+        runs the shipped files and the Table 3 presets with it too. It is part of the
+        tunings' cache identity through their :attr:`TuningSettings.feedforward`.
     """
 
     quick: bool = False
@@ -460,6 +496,7 @@ class StudySettings:
     plant_file: str | None = None
     measurement: MeasurementSettings = dataclasses.field(default_factory=MeasurementSettings)
     sensors: SensorSettings = IDEAL
+    feedforward_override: str | None = None
 
     def __post_init__(self) -> None:
         owner = "StudySettings"
@@ -484,6 +521,38 @@ class StudySettings:
         if tuple(self.readings) != READINGS:
             raise ValueError(f"{owner}.readings = {self.readings!r}: the claims are judged "
                              f"on exactly {READINGS}")
+        mode = self.feedforward_override
+        if mode is not None:
+            if mode not in FEEDFORWARD_MODES:
+                raise ValueError(f"{owner}.feedforward_override = {mode!r}: choose None or "
+                                 f"one of {', '.join(FEEDFORWARD_MODES)}")
+            carried = {"the paper procedure": self.tuning.feedforward}
+            carried.update((f"procedure {p.name!r}", p.tuning.feedforward)
+                           for p in self.procedures)
+            for who, own in carried.items():
+                if own != mode:
+                    raise ValueError(f"{owner}: {who} has feed-forward {own!r}, the override "
+                                     f"{mode!r}; build the settings with full_settings or "
+                                     f"quick_settings(feedforward={mode!r})")
+
+    @property
+    def paper_feedforward(self) -> str:
+        """The feed-forward the paper procedure's controllers run with.
+
+        The override if any, else its tuning's (``--quick``: the shipped files', none).
+        """
+        if self.feedforward_override is not None:
+            return self.feedforward_override
+        return PAPER_FEEDFORWARD if self.quick else self.tuning.feedforward
+
+    def paper_kinds(self) -> tuple[StudyKind, ...]:
+        """Return the kinds the paper procedure tunes and runs.
+
+        Every one of :data:`STUDY_KINDS` that takes its feed-forward
+        (:meth:`StudyKind.takes_feedforward`): under flatness, all but the
+        gravity-compensated PD.
+        """
+        return tuple(k for k in STUDY_KINDS if k.takes_feedforward(self.paper_feedforward))
 
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as a JSON-ready dict."""
@@ -507,25 +576,41 @@ class StudySettings:
         return self.sensors
 
 
+def _feedforwards(override: str | None) -> dict[str, str]:
+    """Return the feed-forward of the paper procedure and of the second ones under ``override``."""
+    if override is None:
+        return {"paper": PAPER_FEEDFORWARD, "second": DEPLOYABLE_FEEDFORWARD}
+    mode = check_feedforward(override)
+    return {"paper": mode, "second": mode}
+
+
 def full_settings(*, seeds: int = DEFAULT_SEEDS, threads: int | None = None,
                   plant: PlantParams = PAPER_PLANT, plant_file: str | None = None,
-                  sensors: SensorSettings = IDEAL) -> StudySettings:
+                  sensors: SensorSettings = IDEAL,
+                  feedforward: str | None = None) -> StudySettings:
     """Return the full study: the paper's swarm for ``seeds`` seeds per kind, 200 draws.
 
     The deployable procedure gets the same ``seeds``; the one on plant draws
     :data:`ROBUST_SEEDS` (at most ``seeds``). ``plant`` (from ``plant_file``) is the
     nominal plant of every run (default the paper's); ``sensors`` what the controllers
-    measure (default ideal).
+    measure (default ideal); ``feedforward`` the override of every procedure's
+    feed-forward (:attr:`StudySettings.feedforward_override`; default None, each its
+    own).
     """
-    return StudySettings(quick=False, tuning=TuningSettings(seeds=seeds), threads=threads,
+    modes = _feedforwards(feedforward)
+    return StudySettings(quick=False, tuning=TuningSettings(seeds=seeds,
+                                                            feedforward=modes["paper"]),
+                         threads=threads,
                          procedures=second_procedures(seeds=seeds,
-                                                      robust_seeds=min(seeds, ROBUST_SEEDS)),
-                         plant=plant, plant_file=plant_file, sensors=sensors)
+                                                      robust_seeds=min(seeds, ROBUST_SEEDS),
+                                                      feedforward=modes["second"]),
+                         plant=plant, plant_file=plant_file, sensors=sensors,
+                         feedforward_override=feedforward)
 
 
 def quick_settings(*, threads: int | None = None, plant: PlantParams = PAPER_PLANT,
-                   plant_file: str | None = None,
-                   sensors: SensorSettings = IDEAL) -> StudySettings:
+                   plant_file: str | None = None, sensors: SensorSettings = IDEAL,
+                   feedforward: str | None = None) -> StudySettings:
     """Return the ``--quick`` study: shipped tunings, 20 draws, a 2 x 3 grid, 1 MuJoCo run.
 
     The measurement section runs :data:`QUICK_MEASUREMENT` (four levels, one noise
@@ -535,14 +620,20 @@ def quick_settings(*, threads: int | None = None, plant: PlantParams = PAPER_PLA
     :data:`QUICK_ITERATIONS`: a check of their pipeline, which the report says.
     ``plant`` (from ``plant_file``) is the nominal plant of every run (default the
     paper's); the shipped tunings were made on the paper's. ``sensors``: what the
-    controllers measure (default ideal).
+    controllers measure (default ideal). ``feedforward``: the override of every
+    procedure's feed-forward (default None, each its own); the shipped files, tuned
+    without one, then run with it.
     """
     robustness = RobustnessSettings(draws=20, amplitudes_v=(0.0, 4.0),
                                     delays_s=(0.0, 0.1, 0.3), mujoco_checks=1)
+    modes = _feedforwards(feedforward)
     procedures = second_procedures(seeds=1, robust_seeds=1, particles=QUICK_PARTICLES,
                                    iterations=QUICK_ITERATIONS,
                                    robust_particles=QUICK_PARTICLES,
-                                   robust_iterations=QUICK_ITERATIONS)
-    return StudySettings(quick=True, robustness=robustness, threads=threads, videos=False,
+                                   robust_iterations=QUICK_ITERATIONS,
+                                   feedforward=modes["second"])
+    return StudySettings(quick=True, tuning=TuningSettings(feedforward=modes["paper"]),
+                         robustness=robustness, threads=threads, videos=False,
                          procedures=procedures, plant=plant, plant_file=plant_file,
-                         sensors=sensors, measurement=QUICK_MEASUREMENT)
+                         sensors=sensors, measurement=QUICK_MEASUREMENT,
+                         feedforward_override=feedforward)

@@ -4,7 +4,9 @@ and the paper's set-point claims judged again under the second tuning procedures
 :func:`run_study` runs every stage in order and returns one frozen
 :class:`StudyResults`; :mod:`.report` turns it into Markdown, figures and JSON.
 Progress goes through a :class:`Progress` object (the command line draws it); nothing
-here prints.
+here prints. Under ``--feedforward`` (:attr:`~.settings.StudySettings.feedforward_override`)
+every controller the study runs carries that feed-forward: the tunings, the shipped
+files of ``--quick`` and the Table 3 presets.
 """
 
 from __future__ import annotations
@@ -27,11 +29,17 @@ from flexjoint_mj.reproduce.procedures import (
     evaluate_measurement,
     evaluate_procedure,
 )
-from flexjoint_mj.reproduce.settings import MEASUREMENT_PROCEDURES, STUDY_KINDS, StudySettings
+from flexjoint_mj.reproduce.settings import (
+    MEASUREMENT_PROCEDURES,
+    PAPER_FEEDFORWARD,
+    STUDY_KINDS,
+    StudySettings,
+    feedforward_words,
+)
 from flexjoint_mj.reproduce.tuning import Tuning, best_tuning, shipped_tunings, tune_all
 
 __all__ = ["Progress", "StudyResults", "run_study", "judge", "kinds_in", "STAGES",
-           "TRACKED_SCENARIOS", "PAPER_PROCEDURE_TITLE"]
+           "TRACKED_SCENARIOS", "PAPER_PROCEDURE_TITLE", "paper_procedure_title"]
 
 STAGES = ("tuning", "simulation 1", "simulation 2", "simulation 3", "table 5",
           "simulation 5", "monte carlo", "grid", "mujoco check", "procedures", "measurement",
@@ -41,8 +49,14 @@ STAGES = ("tuning", "simulation 1", "simulation 2", "simulation 3", "table 5",
 TRACKED_SCENARIOS = ("setpoint", "tracking", "sine")
 """Scenarios every tuned controller runs (Simulation 3: Figs. 14-16, eq. 59)."""
 
-PAPER_PROCEDURE_TITLE = "paper (MRSE alone, no feed-forward)"
-"""The paper procedure's name in the report's side-by-side section."""
+
+def paper_procedure_title(feedforward: str = PAPER_FEEDFORWARD) -> str:
+    """Return the paper procedure's name in the report's side-by-side section."""
+    return f"paper (MRSE alone, {feedforward_words(feedforward)})"
+
+
+PAPER_PROCEDURE_TITLE = paper_procedure_title()
+"""The paper procedure's name with its own feed-forward (none)."""
 
 
 class Progress:
@@ -217,11 +231,14 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
             progress.stage(name, STAGES.index(name) + 1, len(STAGES))
 
     stage("tuning")
+    feedforward = settings.paper_feedforward
     if settings.quick:
-        tunings = shipped_tunings()
+        tunings = shipped_tunings(settings.paper_kinds(),
+                                  feedforward=settings.feedforward_override)
     else:
         tunings = tune_all(
             settings.tuning, out_dir / "tunings", threads=threads, plant=plant,
+            kinds=settings.paper_kinds(),
             on_start=lambda kind, seed, how: progress.tuning(
                 kind.name, seed, how, settings.tuning.iterations),
             on_iteration=progress.iteration, should_stop=progress.stop_requested,
@@ -241,10 +258,10 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
 
     stage("simulation 1")
     sim1 = experiments.preset_runs("setpoint", settings.readings, params=plant,
-                                   threads=threads)
+                                   threads=threads, feedforward=feedforward)
     stage("simulation 2")
     sim2 = experiments.preset_runs("tracking", settings.readings, params=plant,
-                                   threads=threads)
+                                   threads=threads, feedforward=feedforward)
     stage("simulation 3")
     sim3 = {name: experiments.tuned_runs(tunings, name, keep=keep, params=plant,
                                          threads=threads)
@@ -270,9 +287,9 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
     scenario_checks = experiments.scenario_crosscheck(tunings, sim3, params=plant)
     stage("procedures")
     procedures = {"paper": evaluate_procedure(
-        "paper", PAPER_PROCEDURE_TITLE, None if settings.quick else settings.tuning, tunings,
-        best, settings, setpoint=sim3["setpoint"], table5=table5, sim5=sim5,
-        monte_carlo=sample, executor=executor)}
+        "paper", paper_procedure_title(feedforward), None if settings.quick else settings.tuning,
+        tunings, best, settings, setpoint=sim3["setpoint"], table5=table5, sim5=sim5,
+        monte_carlo=sample, feedforward=feedforward, executor=executor)}
     for procedure in settings.procedures:
         items = second[procedure.name]
         procedures[procedure.name] = evaluate_procedure(

@@ -15,7 +15,7 @@ its weight, nudges and draws) and the feed-forward, so one procedure's cache is 
 taken for another's.
 
 :func:`shipped_tunings` reads the shipped files of ``flexjoint_mj/data/tuned/paper/`` as
-one "seed" per kind (``--quick``).
+one "seed" per kind (``--quick``), run with another feed-forward under ``--feedforward``.
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ import numpy as np
 
 from flexjoint_mj import __version__
 from flexjoint_mj.controllers import TUNED_DIR, load_controller, save_controller
+from flexjoint_mj.kinds.files import with_feedforward
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.reproduce.settings import STUDY_KINDS, StudyKind, TuningSettings
 from flexjoint_mj.scenarios import get_scenario
@@ -210,9 +211,16 @@ def load_tuning(path: pathlib.Path, kind: StudyKind, *, source: str,
                   wall_s=_number(meta.get("wall_s")), source=source, path=path)
 
 
-def ship_meta(tuning: Tuning, *, seeds: int) -> dict[str, Any]:
-    """Return the ``"meta"`` of a shipped file: the best seed of ``seeds`` for its kind."""
-    return {"command": f"{COMMAND} --seeds {seeds}", "study_kind": tuning.kind.name,
+def ship_meta(tuning: Tuning, *, seeds: int, feedforward: str | None = None) -> dict[str, Any]:
+    """Return the ``"meta"`` of a shipped file: the best seed of ``seeds`` for its kind.
+
+    ``feedforward`` is the study's ``--feedforward`` override (None: none given), which
+    the recorded command repeats.
+    """
+    command = f"{COMMAND} --seeds {seeds}"
+    if feedforward is not None:
+        command += f" --feedforward {feedforward}"
+    return {"command": command, "study_kind": tuning.kind.name,
             "seed": tuning.seed, "best_of_seeds": seeds, "best_cost": tuning.cost,
             "cost": "set-point MRSE on the twin, rad (eq. 22)",
             "history": tuning.history.tolist(), "evaluations": tuning.evaluations,
@@ -356,8 +364,24 @@ def tune_all(settings: TuningSettings, folder: pathlib.Path, *, threads: int | N
 
 
 def shipped_tunings(kinds: tuple[StudyKind, ...] = STUDY_KINDS,
-                    folder: pathlib.Path = TUNED_DIR / "paper") -> dict[str, list[Tuning]]:
+                    folder: pathlib.Path = TUNED_DIR / "paper",
+                    feedforward: str | None = None) -> dict[str, list[Tuning]]:
     """Return the shipped tuned file of every kind as a one-seed study (``--quick``).
+
+    Parameters
+    ----------
+    kinds : tuple of StudyKind
+        The kinds to read (default all of the study's).
+    folder : pathlib.Path
+        Where the files are (default the paper procedure's shipped ones).
+    feedforward : {None, "none", "flatness"}
+        The feed-forward their controllers run with (``--feedforward``, as ``simulate
+        --feedforward`` overrides a file's); None keeps each file's own.
+
+    Returns
+    -------
+    dict of str to list of Tuning
+        Kind name to its one tuning; :attr:`Tuning.path` is the file as shipped.
 
     Raises
     ------
@@ -370,7 +394,11 @@ def shipped_tunings(kinds: tuple[StudyKind, ...] = STUDY_KINDS,
         if not path.is_file():
             raise ValueError(f"no shipped tuning {path.name} in {folder}: --quick needs the "
                              "files of a full run (python -m flexjoint_mj.reproduce)")
-        result[kind.name] = [load_tuning(path, kind, source="shipped")]
+        tuning = load_tuning(path, kind, source="shipped")
+        if feedforward is not None:
+            tuning = dataclasses.replace(
+                tuning, controller=with_feedforward(tuning.controller, feedforward))
+        result[kind.name] = [tuning]
     return result
 
 
