@@ -333,9 +333,10 @@ def procedures_dict(results: StudyResults) -> dict[str, Any]:
     Returns
     -------
     dict
-        Per procedure: its title, swarm and objective, kinds, tunings, best seeds, the
-        nominal set point (with the voltages' total variation and reversals), Table 5,
-        Simulation 5, both Monte-Carlo samples and its claims; ``"verdicts"``: claim
+        Per procedure: its title, feed-forward, swarm and objective, kinds, tunings,
+        best seeds, the nominal set point (with the voltages' total variation and
+        reversals), Table 5, Simulation 5, both Monte-Carlo samples and its claims;
+        ``"verdicts"``: claim
         key to procedure to verdict; ``"robust_vs_nominal"``:
         :func:`robust_comparisons`; ``"wide_sample"``: what the second sample draws.
     """
@@ -346,6 +347,7 @@ def procedures_dict(results: StudyResults) -> dict[str, Any]:
         kinds = procedure.kinds()
         entries[name] = {
             "title": procedure.title,
+            "feedforward": procedure.feedforward,
             "tuning": None if procedure.tuning is None else procedure.tuning.to_dict(),
             "objective": (None if procedure.tuning is None
                           else procedure.tuning.make_objective().to_dict()),

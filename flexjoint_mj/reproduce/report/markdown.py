@@ -24,7 +24,12 @@ from flexjoint_mj.reproduce.report.analysis import (
     search_box_walls,
     seed_medians,
 )
-from flexjoint_mj.reproduce.settings import study_kind
+from flexjoint_mj.reproduce.settings import (
+    DEPLOYABLE_FEEDFORWARD,
+    PAPER_FEEDFORWARD,
+    STUDY_KINDS,
+    study_kind,
+)
 from flexjoint_mj.reproduce.statistics import compare, summarise
 from flexjoint_mj.reproduce.study import TRACKED_SCENARIOS, StudyResults, kinds_in
 
@@ -177,6 +182,44 @@ def _machine_line(machine: Mapping[str, Any]) -> str:
             f"numba {machine['numba_version']}, MuJoCo {machine['mujoco_version']}.")
 
 
+def _override_line(results: StudyResults) -> str | None:
+    """Say what ``--feedforward`` changed, or None when it was not given."""
+    settings = results.settings
+    mode = settings.feedforward_override
+    if mode is None:
+        return None
+    shipped = (" (the shipped files of this quick run were tuned without one and run with "
+               "it, as `simulate --feedforward` runs a file)"
+               if settings.quick and mode != PAPER_FEEDFORWARD else "")
+    return (f"- Feed-forward: `--feedforward {mode}` in place of each procedure's own (the "
+            f"paper's {PAPER_FEEDFORWARD}, the second procedures' {DEPLOYABLE_FEEDFORWARD}): "
+            f"every tuning and every run of this report, the Table 3 presets of Simulations "
+            f"1 and 2 included, has feed-forward `{mode}`{shipped}; the tunings' cache "
+            "identity records it.")
+
+
+def _gravity_note(results: StudyResults) -> str:
+    """Say why the gravity-compensated PD is missing, or "" when it is there."""
+    settings = results.settings
+    left_out = [k.title for k in STUDY_KINDS
+                if k.gravity_compensation and k not in settings.paper_kinds()]
+    if not left_out:
+        return ""
+    return (f"{' and '.join(left_out)} is left out of this run (`--feedforward "
+            f"{settings.paper_feedforward}`): the flatness feed-forward already holds the "
+            "static gravity voltage of the reference, so compensating it as well would apply "
+            "it twice, and PD with the feed-forward is the plain PD baseline.")
+
+
+def _kinds_line(results: StudyResults) -> str:
+    note = _gravity_note(results)
+    if not note:
+        return ("- Kinds: T1 and IT2 fuzzy (30 and 42 tuned values), PD (4 gains) and PD with "
+                "gravity compensation (4 gains plus the static gravity voltage of the "
+                "reference).")
+    return f"- Kinds: T1 and IT2 fuzzy (30 and 42 tuned values) and PD (4 gains). {note}"
+
+
 def _setup_section(results: StudyResults, meta: Mapping[str, Any]) -> list[str]:
     settings = results.settings
     wall_s = meta["wall_seconds"]
@@ -207,6 +250,9 @@ def _setup_section(results: StudyResults, meta: Mapping[str, Any]) -> list[str]:
                                  f"at {p.tuning.particles} x {p.tuning.iterations}"
                                  + (f" on {p.tuning.draws} plant draws" if p.tuning.draws else "")
                                  for p in settings.procedures) + ".")
+    override = _override_line(results)
+    if override is not None:
+        lines.append(override)
     lines += [
         ("- Plant: the paper's (Tables 1-2, Km = Kb)" if settings.plant_file is None else
          f"- Plant: `{settings.plant_file}` (fields it leaves out keep the paper's values)")
@@ -225,8 +271,7 @@ def _setup_section(results: StudyResults, meta: Mapping[str, Any]) -> list[str]:
         "error = mean |e| over the last second; *voltage reversals* = sign changes of the "
         "applied voltage (dead band 0.1 V), the chattering measure; *oscillation* = sign "
         "changes of the velocity error (dead band 0.01 rad/s).",
-        "- Kinds: T1 and IT2 fuzzy (30 and 42 tuned values), PD (4 gains) and PD with gravity "
-        "compensation (4 gains plus the static gravity voltage of the reference).",
+        _kinds_line(results),
     ]
     return lines
 
@@ -488,12 +533,13 @@ def _baselines_section(results: StudyResults) -> list[str]:
                     + [_ms(results.table5[kind][:, -1]), _ms(results.sim5[delays[-1]][kind].mrse),
                        format_number(float(np.median(np.where(np.isfinite(mrse), mrse,
                                                               np.inf))))])
+    note = _gravity_note(results)
     return [
         "The paper compares T1 with IT2 only. A linear PD on the link angles, u = kp z1 + kd z2 "
         "(the fuzzy controllers' inputs and ±40 V limit), and the same PD plus the static "
         "gravity voltage of the reference, tuned by the same swarm with the same budget, show "
-        "what the fuzzy machinery buys. They appear in every table above; side by side "
-        "(MRSE, rad, mean ± std over seeds):",
+        "what the fuzzy machinery buys. " + (f"{note} " if note else "")
+        + "They appear in every table above; side by side (MRSE, rad, mean ± std over seeds):",
         "",
         _table(header, rows),
     ]
@@ -583,9 +629,10 @@ def _procedure_line(procedure) -> str:
     kinds = ", ".join(study_kind(k).title for k in procedure.kinds())
     tuning = procedure.tuning
     if tuning is None:
+        ran = ("no feed-forward" if procedure.feedforward == "none" else
+               f"tuned without feed-forward, run with `{procedure.feedforward}`")
         return (f"- **{procedure.name}**: the shipped files `flexjoint_mj/data/tuned/paper/"
-                f"<kind>.json` as one seed each ({kinds}): set-point MRSE alone, no "
-                "feed-forward.")
+                f"<kind>.json` as one seed each ({kinds}): set-point MRSE alone, {ran}.")
     if tuning.objective == "paper":
         cost = "set-point MRSE alone (eq. 22)"
     else:
@@ -682,7 +729,14 @@ def _procedures_section(results: StudyResults, figures, payload) -> list[str]:
         "so that the paper's set-point claims can be judged again with the same rules "
         "(`claims.py`, rules 1-3, 5, 11 and 12).",
         "",
-    ] + [_procedure_line(p) for p in procedures.values()] + [
+    ]
+    override = results.settings.feedforward_override
+    if override is not None:
+        lines += [f"> **Feed-forward override.** This run gave `--feedforward {override}`: "
+                  f"every procedure below has feed-forward `{override}` in place of its own "
+                  "(the lines below say each one's); the text above describes the "
+                  "procedures as they are without the flag.", ""]
+    lines += [_procedure_line(p) for p in procedures.values()] + [
         "",
         "Gravity-compensated PD is not tuned by the second procedures: on a set point the "
         "flatness feed-forward of the constant reference is exactly the static gravity "
@@ -858,6 +912,9 @@ def _rederive_section(results: StudyResults) -> list[str]:
     amplitudes = list(results.settings.table5_amplitudes_v)
     amplitude = amplitudes[min(2, len(amplitudes) - 1)]
     value = results.table5["it2"][results.best_index("it2"), amplitudes.index(amplitude)]
+    override = results.settings.feedforward_override
+    # simulate --feedforward overrides the file's own, as the study's flag did.
+    flag = "" if override is None else f" --feedforward {override}"
     return [
         "Every number comes from the twin with the controller's own settings, so the per-step "
         "analytic loop re-derives it (they agree to about 1e-9 relative). For example the "
@@ -866,7 +923,8 @@ def _rederive_section(results: StudyResults) -> list[str]:
         "",
         "```",
         "python -m flexjoint_mj.simulate --params flexjoint_mj/data/tuned/paper/it2.json "
-        f"--scenario setpoint --disturbance {amplitude:g} --plant analytic --json it2.json",
+        f"--scenario setpoint --disturbance {amplitude:g} --plant analytic{flag} "
+        "--json it2.json",
         "```",
         "",
         "`results.json` holds every number of this report (per seed, per draw); the full "
@@ -888,7 +946,8 @@ def _rederive_procedure(results: StudyResults) -> list[str]:
     return [
         "",
         f"The deployable procedure's numbers come the same way; the Table 5 cell A = "
-        f"{amplitude:g} V of its best IT2 seed ({best.seed}), with flatness feed-forward, "
+        f"{amplitude:g} V of its best IT2 seed ({best.seed}), with "
+        f"{'no' if procedure.feedforward == 'none' else procedure.feedforward} feed-forward, "
         f"{format_number(value, 10)} rad, from the output folder:",
         "",
         "```",
