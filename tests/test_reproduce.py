@@ -1,12 +1,15 @@
 """The reproduction study: seed statistics, verdict rules, the report's re-derivable numbers,
 the ``--quick`` command end to end, and one-line refusals of bad arguments."""
 
+import dataclasses
 import json
 import math
 import os
 import pathlib
+import shutil
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -17,9 +20,27 @@ from flexjoint_mj.reproduce import claims, experiments, report
 from flexjoint_mj.reproduce.claims import NOT_REPRODUCED, PARTLY, REPRODUCED
 from flexjoint_mj.reproduce.cli import main as reproduce_main
 from flexjoint_mj.reproduce.procedures import PROCEDURE_CLAIMS
-from flexjoint_mj.reproduce.settings import Procedure, TuningSettings, study_kind
+from flexjoint_mj.reproduce.settings import (
+    QUICK_ITERATIONS,
+    QUICK_PARTICLES,
+    ROBUST_ITERATIONS,
+    ROBUST_PARTICLES,
+    STUDY_KINDS,
+    Procedure,
+    StudySettings,
+    TuningSettings,
+    full_settings,
+    quick_settings,
+    study_kind,
+)
 from flexjoint_mj.reproduce.statistics import compare, summarise
-from flexjoint_mj.reproduce.tuning import TuningInterrupted, cache_paths, tune_all
+from flexjoint_mj.reproduce.tuning import (
+    TuningInterrupted,
+    _identity,
+    cache_paths,
+    shipped_tunings,
+    tune_all,
+)
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -390,6 +411,127 @@ def test_an_interrupted_tuning_resumes_to_the_uninterrupted_result(tmp_path):
     assert resumed["pd"][0].cost == whole.cost
 
 
+# -- --feedforward ------------------------------------------------------------------------
+
+
+def _cli_settings(*flags):
+    from flexjoint_mj.reproduce import cli
+
+    return cli._settings(cli.build_parser().parse_args(list(flags)))
+
+
+def _identities(settings):
+    """Every tuning's cache identity, seed 0, by procedure and kind (the paper's included)."""
+    procedures = {"paper": (settings.tuning, settings.paper_kinds())}
+    procedures.update((p.name, (p.tuning, p.study_kinds())) for p in settings.procedures)
+    return {(name, kind.name): _identity(kind, 0, tuning)
+            for name, (tuning, kinds) in procedures.items() for kind in kinds}
+
+
+# The identity's keys as cached tunings record them: the flag adds none.
+IDENTITY_KEYS = {"kind", "controller", "options", "seed", "objective", "feedforward", "scenario",
+                 "duration_s", "start", "particles", "iterations", "c1", "c2", "plant_params",
+                 "integrator", "search_space"}
+
+
+@pytest.mark.parametrize("quick", [False, True])
+def test_without_feedforward_every_procedure_keeps_its_own(quick):
+    settings = _cli_settings(*(["--quick"] if quick else []))
+    assert settings == (quick_settings() if quick else full_settings())
+    assert settings.feedforward_override is None
+    assert settings.to_dict()["feedforward_override"] is None
+    assert settings.paper_feedforward == "none" and settings.paper_kinds() == STUDY_KINDS
+    # Each procedure's tuning settings, written out as they were before the flag existed.
+    assert settings.tuning == TuningSettings(seeds=5)
+    seeds, robust_seeds = (1, 1) if quick else (5, 3)
+    swarm = (QUICK_PARTICLES, QUICK_ITERATIONS) if quick else (150, 100)
+    robust_swarm = (QUICK_PARTICLES, QUICK_ITERATIONS) if quick else (ROBUST_PARTICLES,
+                                                                      ROBUST_ITERATIONS)
+    deployable = TuningSettings(seeds=seeds, particles=swarm[0], iterations=swarm[1],
+                                objective="deployable", feedforward="flatness")
+    matched = TuningSettings(seeds=robust_seeds, particles=robust_swarm[0],
+                             iterations=robust_swarm[1], objective="deployable",
+                             feedforward="flatness")
+    assert [(p.name, p.kinds, p.tuning) for p in settings.procedures] == [
+        ("deployable", ("t1", "it2", "pd"), deployable), ("matched", ("t1", "it2"), matched),
+        ("robust", ("t1", "it2"), dataclasses.replace(matched, draws=4))]
+    assert settings.procedures[0].title == ("deployable (MRSE + voltage variation, nudge, "
+                                            "feed-forward)")
+    # So the cache keys are those of before: the same keys, the same values.
+    identities = _identities(settings)
+    assert all(set(identity) == IDENTITY_KEYS for identity in identities.values())
+    assert identities == _identities(StudySettings(
+        tuning=TuningSettings(seeds=5), procedures=(
+            Procedure("deployable", "d", ("t1", "it2", "pd"), deployable),
+            Procedure("matched", "m", ("t1", "it2"), matched),
+            Procedure("robust", "r", ("t1", "it2"), dataclasses.replace(matched, draws=4)))))
+    assert identities["paper", "pd-gravity"]["feedforward"] == "none"
+    assert identities["deployable", "pd"]["feedforward"] == "flatness"
+
+
+@pytest.mark.parametrize("quick", [False, True])
+@pytest.mark.parametrize("mode", ["none", "flatness"])
+def test_feedforward_overrides_every_procedure_and_its_cache_key(mode, quick):
+    quick_flag = ["--quick"] if quick else []
+    default = _cli_settings(*quick_flag)
+    settings = _cli_settings(*quick_flag, "--feedforward", mode)
+    assert settings == (quick_settings if quick else full_settings)(feedforward=mode)
+    assert settings.feedforward_override == mode == settings.paper_feedforward
+    assert settings.to_dict()["feedforward_override"] == mode
+    assert settings.tuning.feedforward == mode
+    for procedure, own in zip(settings.procedures, default.procedures, strict=True):
+        assert procedure.tuning == dataclasses.replace(own.tuning, feedforward=mode)
+        assert procedure.to_dict()["tuning"]["feedforward"] == mode
+        assert procedure.kinds == own.kinds  # the second procedures never tune pd-gravity
+    # Flatness holds the gravity voltage: the gravity-compensated PD is left out there.
+    paper = [k.name for k in settings.paper_kinds()]
+    assert paper == (["t1", "it2", "pd", "pd-gravity"] if mode == "none" else ["t1", "it2", "pd"])
+    # A procedure whose own feed-forward the flag changes gets another cache key; one whose
+    # own it repeats keeps its key, and so its cached tunings (they are the same tunings).
+    ours, theirs = _identities(settings), _identities(default)
+    assert set(ours) <= set(theirs)
+    for (name, kind), identity in ours.items():
+        assert identity["feedforward"] == mode
+        own = "none" if name == "paper" else "flatness"
+        assert (identity == theirs[name, kind]) == (own == mode), (name, kind)
+
+
+def test_the_override_is_carried_or_refused_by_the_settings():
+    with pytest.raises(ValueError, match="feedforward_override = 'ff'"):
+        StudySettings(feedforward_override="ff")
+    # The procedures must carry the override: a mismatch is refused, not silently mixed.
+    with pytest.raises(ValueError, match="procedure 'deployable' has feed-forward 'flatness'"):
+        StudySettings(feedforward_override="none")
+    with pytest.raises(ValueError, match="the paper procedure has feed-forward 'none'"):
+        StudySettings(feedforward_override="flatness")
+
+
+def test_shipped_tunings_run_with_the_override():
+    kinds = tuple(k for k in STUDY_KINDS if not k.gravity_compensation)
+    own = shipped_tunings(kinds)
+    overridden = shipped_tunings(kinds, feedforward="flatness")
+    for name, [tuning] in overridden.items():
+        assert own[name][0].controller.feedforward == "none"
+        assert tuning.controller.feedforward == "flatness"
+        # The same gains and the same file: only the feed-forward is new.
+        assert np.array_equal(tuning.controller.to_vector(), own[name][0].controller.to_vector())
+        assert tuning.path == own[name][0].path and tuning.cost == own[name][0].cost
+
+
+def test_the_report_says_what_the_override_left_out():
+    from flexjoint_mj.reproduce.report import markdown
+
+    flat, plain = (types.SimpleNamespace(settings=quick_settings(feedforward=mode))
+                   for mode in ("flatness", None))
+    assert markdown._gravity_note(plain) == "" and markdown._override_line(plain) is None
+    note = markdown._gravity_note(flat)
+    assert note.startswith("PD + gravity compensation is left out of this run")
+    assert note.count(". ") == 0  # one sentence
+    assert note in markdown._kinds_line(flat)
+    assert "`--feedforward flatness`" in markdown._override_line(flat)
+    assert "shipped files" in markdown._override_line(flat)
+
+
 # -- Monte-Carlo plants ----------------------------------------------------------------
 
 
@@ -419,6 +561,8 @@ def test_drawn_plants_scale_m_k_r_km_and_kb_together():
     ["--json", "results.txt"],
     ["--out", "a-file.txt"],
     ["--bogus"],
+    ["--feedforward", "gravity"],
+    ["--quick", "--feedforward"],
 ])
 def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -558,6 +702,43 @@ def test_quick_run_judges_the_claims_again_under_every_procedure(quick_run):
     assert "**Quick run.**" in section and "12 particles x 6 iterations" in section
     assert "Gravity-compensated PD is not tuned" in section
     assert "A larger run would add" in section
+
+
+def _reproduce(*argv, cwd):
+    return subprocess.run([sys.executable, "-m", "flexjoint_mj.reproduce", *argv],
+                          capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.mark.slow
+def test_quick_run_under_a_feedforward_override(quick_run, tmp_path):
+    # The quick run's second procedures are cached with their own flatness: under
+    # --feedforward none their cache keys differ and the cache is refused before any
+    # work; under --feedforward flatness the keys are theirs and every one is reused, so
+    # this costs the paper procedure's runs alone.
+    folder, _ = quick_run
+    out = tmp_path / "override"
+    shutil.copytree(folder / "tunings", out / "tunings")
+    refused = _reproduce("--quick", "--feedforward", "none", "--out", str(out), cwd=tmp_path)
+    lines = refused.stderr.strip().splitlines()
+    assert refused.returncode == 2 and len(lines) == 1, refused.stderr
+    assert "other settings (feedforward differ)" in lines[0]
+    assert not (out / "report.md").exists()
+    process = _reproduce("--quick", "--feedforward", "flatness", "--out", str(out), cwd=tmp_path)
+    assert process.returncode == 0, process.stderr
+    assert ": tuning" not in process.stderr and ": cached" in process.stderr
+    results = json.loads((out / "results.json").read_text())
+    assert results["meta"]["settings"]["feedforward_override"] == "flatness"
+    assert list(results["kinds"]) == ["t1", "it2", "pd"]  # no gravity-compensated PD
+    entries = results["procedures"]["procedures"]
+    assert {name: entry["feedforward"] for name, entry in entries.items()} == dict.fromkeys(
+        ["paper", "deployable", "matched", "robust"], "flatness")
+    assert all(t["parameters"]["feedforward"] == "flatness"
+               for items in results["tunings"].values() for t in items)
+    text = (out / "report.md").read_text()
+    assert "- Feed-forward: `--feedforward flatness`" in text
+    baselines = text.split("## Baselines")[1].split("\n## ")[0]
+    assert "PD + gravity compensation is left out of this run" in baselines
+    assert "--plant analytic --feedforward flatness --json it2.json" in text
 
 
 @pytest.mark.slow
