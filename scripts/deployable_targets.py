@@ -38,7 +38,7 @@ def _short(value):
         return f"{value:.3g}"
     if isinstance(value, list):
         return "[" + ", ".join(_short(v) for v in value) + "]"
-    return value
+    return str(value)
 
 
 def main() -> int:

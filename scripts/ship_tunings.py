@@ -23,6 +23,19 @@ The recipes (docs/deployable-control.md says why):
 * ``tracking``: the same on the tracking reference, through the realistic sensors (so
   that the voltages stay smooth on what a real controller reads);
 * ``sine``: the deployable objective on the sine scenario.
+
+One kind departs from its scenario's recipe (:data:`KIND_RECIPES`): the tracking PD
+is tuned with the voltage variation weighted 2.25e-2 rad/V instead of 2e-2. A PD
+passes the encoders' quantisation to the voltage at its fixed derivative gain, and
+at 2e-2 the swarm (three seeds) settles on gains that spend 445 V per 10 s on motor
+1 through the realistic sensors, past the 400 V a deployable controller may. Of the
+weights tried on seed 0 (2.25e-2, 2.5e-2, 3e-2, 4e-2) 2.25e-2 is the smallest that
+keeps it inside; the best of three seeds there spends 216 V, at a tracking MRSE of
+2.5e-3 rad against 2.0e-3. The fuzzy controllers, whose gain falls near zero error,
+stay inside at 2e-2.
+
+A seed's tuning is reused only if it was made by the same flags (kept beside it as
+``<kind>-seed<N>.command.json``); otherwise its files are removed and it runs again.
 """
 
 from __future__ import annotations
@@ -42,18 +55,31 @@ RECIPES = {
     "tracking": ["--scenario", "tracking", "--sensors", "realistic"],
     "sine": ["--scenario", "sine"],
 }
+KIND_RECIPES = {("tracking", "pd"): ["--variation-weight", "0.0225"]}
+"""Flags added to a scenario's recipe for one kind (see the module docstring)."""
+
+
+def recipe(scenario: str, kind: str) -> list[str]:
+    """The ``tune`` flags of one scenario and kind, seed apart."""
+    return ["--controller", kind, *RECIPES[scenario], *KIND_RECIPES.get((scenario, kind), [])]
 
 
 def _tune(scenario: str, kind: str, seed: int, work: pathlib.Path) -> dict:
     """One seed's tuning (run unless its report exists); return its report."""
     stem = work / scenario / f"{kind}-seed{seed}"
     report = stem.with_suffix(".report.json")
+    flags = [*recipe(scenario, kind), "--seed", str(seed)]
+    made_by = stem.with_suffix(".command.json")
+    outputs = [report, stem.with_suffix(".json"), stem.with_suffix(".pso.npz")]
+    if not made_by.exists() or json.loads(made_by.read_text(encoding="utf-8")) != flags:
+        for path in outputs:  # another (or an unknown) recipe's: not to reuse or resume
+            path.unlink(missing_ok=True)
     if not report.exists():
         stem.parent.mkdir(parents=True, exist_ok=True)
-        command = [sys.executable, "-m", "flexjoint_mj.tune", "--controller", kind,
-                   *RECIPES[scenario], "--seed", str(seed),
-                   "--out", str(stem.with_suffix(".json")), "--json", str(report),
-                   "--checkpoint", str(stem.with_suffix(".pso.npz"))]
+        made_by.write_text(json.dumps(flags) + "\n", encoding="utf-8")
+        command = [sys.executable, "-m", "flexjoint_mj.tune", *flags,
+                   "--out", str(outputs[1]), "--json", str(report),
+                   "--checkpoint", str(outputs[2])]
         print("$", shlex.join(command[1:]), flush=True)
         subprocess.run(command, check=True)
     return json.loads(report.read_text(encoding="utf-8"))
@@ -91,15 +117,15 @@ def main() -> int:
                 files = [json.loads((args.work / scenario / f"{kind}-seed{seed}.json")
                                     .read_text(encoding="utf-8"))
                          for seed in range(args.seeds)]
-                recipe = ["python", "-m", "flexjoint_mj.tune", "--controller", kind,
-                          *RECIPES[scenario], "--seed", "N"]
+                command = ["python", "-m", "flexjoint_mj.tune", *recipe(scenario, kind),
+                           "--seed", "N"]
             else:
                 costs, files = _from_study(kind, args.from_study / "tunings" / "deployable")
-                recipe = ["python", "-m", "flexjoint_mj.reproduce", "(deployable procedure)"]
+                command = ["python", "-m", "flexjoint_mj.reproduce", "(deployable procedure)"]
             best = min(range(len(costs)), key=lambda s: costs[s])
             tuned = files[best]
             tuned["meta"]["shipped"] = {
-                "recipe": recipe, "seeds": list(range(len(costs))), "best_costs": costs,
+                "recipe": command, "seeds": list(range(len(costs))), "best_costs": costs,
                 "chosen_seed": best, "made_by": "python scripts/ship_tunings.py",
             }
             target = TUNED / scenario / f"{kind}.json"

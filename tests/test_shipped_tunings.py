@@ -127,12 +127,13 @@ def tracking():
             for kind in KINDS}
 
 
-# Known misses, measured (the closing figures of docs/deployable-control.md): the PD
-# tracks at 2.04e-3 rad with 1.1e-2 rad after 0.5 s and spends 445 V through the
-# sensors; tuned on the nominal plant, the feed-forward believing it, every kind loses
-# accuracy under 20 % error; T1 tracks the slow sines at 1.6e-2 rad.
+# Known misses, measured (the closing figures of docs/deployable-control.md): the PD,
+# tuned to keep its voltage variation through the sensors inside 400 V, tracks at
+# 2.5e-3 rad with 5.7e-3 rad after 0.5 s; tuned on the nominal plant, the feed-forward
+# believing it, every kind loses accuracy under 20 % error; T1 tracks the slow sines
+# at 1.6e-2 rad.
 ACCURACY_MISSES = {"pd"}
-SENSOR_MISSES = {"pd"}
+SENSOR_MISSES: set[str] = set()
 DRAW_MISSES = {"t1", "it2", "pd"}
 UNSEEN_MISSES = {"t1"}
 
@@ -142,7 +143,7 @@ def _known_miss(kind, misses, reason):
             if kind in misses else kind)
 
 
-@pytest.mark.parametrize("kind", [_known_miss(k, ACCURACY_MISSES, "2.04e-3 rad, 1.1e-2 max")
+@pytest.mark.parametrize("kind", [_known_miss(k, ACCURACY_MISSES, "2.5e-3 rad, 5.7e-3 max")
                                   for k in KINDS])
 def test_the_deployable_tracking_tunings_are_accurate_on_mujoco(kind, tracking):
     target = TRACKING_TARGETS
@@ -164,7 +165,7 @@ def test_the_deployable_tracking_tunings_are_smooth_and_hang_on_no_rounding(kind
     assert figures["nudge_spread"] <= target["nudge_spread"]
 
 
-@pytest.mark.parametrize("kind", [_known_miss(k, SENSOR_MISSES, "445 V through the sensors")
+@pytest.mark.parametrize("kind", [_known_miss(k, SENSOR_MISSES, "through the sensors")
                                   for k in KINDS])
 def test_the_deployable_tracking_tunings_keep_their_figures_through_real_sensors(kind, tracking):
     sensed = tracking[kind]["through_sensors"]
