@@ -32,7 +32,8 @@ import sys
 import tempfile
 import time
 
-TARGET_S = {"twin": 60.0, "mujoco": None}  # s: paper-size swarm end to end, per plant
+TARGET_S = {"twin": 60.0, "mujoco": None}  # s: paper-size swarm end to end, per plant (40 s was
+# the goal with 0.5 ms RK4, when the paper objective took 27 s; the adaptive integration set 60 s)
 
 
 def run_tune(kind: str, particles: int, iterations: int, seed: int, folder: pathlib.Path,

@@ -25,6 +25,7 @@ the records are preallocated, and the fuzzy inputs (when the controller offers
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -65,14 +66,28 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
     Returns
     -------
     ndarray, shape (N + 1, 2)
-        :func:`flexjoint_mj.feedforward.feedforward_voltages` of the reference.
+        :func:`flexjoint_mj.feedforward.feedforward_voltages` of the reference, read
+        only: it depends on the scenario and the model alone, so the last few are kept
+        and a tuning's thousands of batches on one scenario compute it once.
     """
-    from flexjoint_mj.feedforward import check_feedforward, feedforward_voltages
+    from flexjoint_mj.feedforward import check_feedforward
 
     if check_feedforward(mode) == "none":
         return np.zeros((scenario.n_steps + 1, 2))
-    return feedforward_voltages(scenario.reference_derivatives(4), scenario.control_period_s,
-                                model)
+    try:
+        return _flatness_voltages(scenario, model)
+    except TypeError:  # a scenario with an unhashable reference of a user's: no memo
+        return _flatness_voltages.__wrapped__(scenario, model)
+
+
+@functools.lru_cache(maxsize=16)
+def _flatness_voltages(scenario: Scenario, model: PlantParams) -> np.ndarray:
+    from flexjoint_mj.feedforward import feedforward_voltages
+
+    voltages = feedforward_voltages(scenario.reference_derivatives(4),
+                                    scenario.control_period_s, model)
+    voltages.setflags(write=False)
+    return voltages
 
 
 def _resolve_params(plant, params) -> PlantParams:
