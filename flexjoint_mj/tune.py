@@ -650,7 +650,10 @@ def _tune(args, settings: TuneSettings, loop, params, outputs, staged: dict,
           + (f", delay {settings.delay_s:g} s" if settings.delay_s else "")
           + ("" if settings.sensors.ideal
              else f", sensors {settings.sensors.name}")
-          + f"): {settings.objective} objective, feed-forward {settings.feedforward}, "
+          + f"): {settings.objective} objective"
+          + ("" if settings.variation_weight in (None, DEPLOYABLE_VARIATION_WEIGHT)
+             else f" (variation weight {settings.variation_weight:g} rad/V)")
+          + f", feed-forward {settings.feedforward}, "
           f"{settings.particles} particles x {settings.iterations} iterations, "
           f"seed {settings.seed}" + (" (resumed)" if resumed else ""))
     where = ("the twin (analytic plant)" if settings.plant == "twin" else "MuJoCo"
