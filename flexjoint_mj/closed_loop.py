@@ -75,9 +75,10 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
     if check_feedforward(mode) == "none":
         return np.zeros((scenario.n_steps + 1, 2))
     try:
-        return _flatness_voltages(scenario, model)
+        hash((scenario, model))
     except TypeError:  # a scenario with an unhashable reference of a user's: no memo
         return _flatness_voltages.__wrapped__(scenario, model)
+    return _flatness_voltages(scenario, model)
 
 
 @functools.lru_cache(maxsize=16)
