@@ -93,7 +93,7 @@ class PDController:
         Output saturation, V (section 7: ±40 V).
     model : PlantParams
         Plant constants used by the gravity compensation.
-    feedforward : {"none", "flatness"}
+    feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to this controller's voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`).
     """

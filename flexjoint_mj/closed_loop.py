@@ -56,37 +56,51 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
 
     Parameters
     ----------
-    mode : {"none", "flatness"}
+    mode : {"none", "flatness", "flatness+start"}
         The controller's feed-forward (:data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`).
     scenario : Scenario
-        Reference and sample times.
+        Reference, sample times and (for the planned start) the initial state.
     model : PlantParams
-        The model the feed-forward believes in (the nominal plant).
+        The model the feed-forward believes in (the nominal plant); the planned start
+        starts from the scenario's initial state as this model has it.
 
     Returns
     -------
     ndarray, shape (N + 1, 2)
-        :func:`flexjoint_mj.feedforward.feedforward_voltages` of the reference, read
-        only: it depends on the scenario and the model alone, so the last few are kept
-        and a tuning's thousands of batches on one scenario compute it once.
+        :func:`flexjoint_mj.feedforward.feedforward_voltages` of the reference, or
+        :func:`flexjoint_mj.start_plan.planned_feedforward_voltages`; read only: they
+        depend on the scenario and the model alone, so the last few are kept and a
+        tuning's thousands of batches on one scenario compute them once.
+
+    Raises
+    ------
+    ValueError
+        On an unknown mode, a reference without derivatives, or a start too far from
+        the reference for a planned start within the voltage budget.
     """
     from flexjoint_mj.feedforward import check_feedforward
 
-    if check_feedforward(mode) == "none":
+    mode = check_feedforward(mode)
+    if mode == "none":
         return np.zeros((scenario.n_steps + 1, 2))
     try:
         hash((scenario, model))
     except TypeError:  # a scenario with an unhashable reference of a user's: no memo
-        return _flatness_voltages.__wrapped__(scenario, model)
-    return _flatness_voltages(scenario, model)
+        return _flatness_voltages.__wrapped__(mode, scenario, model)
+    return _flatness_voltages(mode, scenario, model)
 
 
 @functools.lru_cache(maxsize=16)
-def _flatness_voltages(scenario: Scenario, model: PlantParams) -> np.ndarray:
+def _flatness_voltages(mode: str, scenario: Scenario, model: PlantParams) -> np.ndarray:
     from flexjoint_mj.feedforward import feedforward_voltages
+    from flexjoint_mj.start_plan import planned_feedforward_voltages
 
-    voltages = feedforward_voltages(scenario.reference_derivatives(4),
-                                    scenario.control_period_s, model)
+    derivatives = scenario.reference_derivatives(4)
+    if mode == "flatness+start":
+        voltages = planned_feedforward_voltages(
+            derivatives, scenario.initial_state(model), scenario.control_period_s, model)
+    else:
+        voltages = feedforward_voltages(derivatives, scenario.control_period_s, model)
     voltages.setflags(write=False)
     return voltages
 

@@ -51,8 +51,10 @@ __all__ = [
     "feedforward_voltages",
 ]
 
-FEEDFORWARD_MODES = ("none", "flatness")
-"""``"none"``: feedback only; ``"flatness"``: add :func:`feedforward_voltages`."""
+FEEDFORWARD_MODES = ("none", "flatness", "flatness+start")
+"""``"none"``: feedback only; ``"flatness"``: add :func:`feedforward_voltages`;
+``"flatness+start"``: the same after a planned start from the scenario's initial state
+onto the reference (:mod:`flexjoint_mj.start_plan`)."""
 
 FEEDFORWARD_COULOMB_EPS = 1e-2  # rad/s
 """Smoothing of the Coulomb term in the feed-forward's model (see the module docstring)."""

@@ -223,7 +223,9 @@ def build_parser() -> OneLineParser:
                              "and a physically identical nudge of it")
     parser.add_argument("--feedforward", choices=FEEDFORWARD_MODES, default=None,
                         help="reference feed-forward of the tuned controller (default: "
-                             "flatness with the deployable objective, none with the paper's)")
+                             "flatness with the deployable objective, none with the "
+                             "paper's; flatness+start adds a planned start from the "
+                             "scenario's initial state onto the reference)")
     parser.add_argument("--plants", metavar="N", type=int, default=0,
                         help="deployable objective: also run N plant draws with "
                              "parameter error (default 0)")

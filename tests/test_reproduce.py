@@ -499,6 +499,8 @@ def test_feedforward_overrides_every_procedure_and_its_cache_key(mode, quick):
 def test_the_override_is_carried_or_refused_by_the_settings():
     with pytest.raises(ValueError, match="feedforward_override = 'ff'"):
         StudySettings(feedforward_override="ff")
+    with pytest.raises(ValueError, match="too far for a planned start"):
+        StudySettings(feedforward_override="flatness+start")
     # The procedures must carry the override: a mismatch is refused, not silently mixed.
     with pytest.raises(ValueError, match="procedure 'deployable' has feed-forward 'flatness'"):
         StudySettings(feedforward_override="none")
@@ -563,6 +565,7 @@ def test_drawn_plants_scale_m_k_r_km_and_kb_together():
     ["--bogus"],
     ["--feedforward", "gravity"],
     ["--quick", "--feedforward"],
+    ["--feedforward", "flatness+start"],  # the study's set points cannot be planned
 ])
 def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -147,6 +147,8 @@ def _bad_files(tmp_path):
         (["--scenario", "setpoint", "--preset", SMOOTH, "--fps", "0"], "--fps"),
         (["--scenario", "setpoint", "--preset", SMOOTH, "--dpi", "5"], "--dpi"),
         (["--preset", SMOOTH], "--scenario"),
+        (["--scenario", "setpoint", "--controller", "pd", "--feedforward", "flatness+start",
+          "--plot", "{out}.png"], "no planned start"),
     ],
 )
 def test_bad_input_one_line_exit_2_nothing_written(argv, fragment, tmp_path, capsys,

@@ -155,6 +155,8 @@ def test_cli_tunes_a_gravity_compensated_pd(tmp_path, capsys):
     ["--controller", "pd", "--variation-weight", "-0.01"],
     ["--controller", "pd", "--variation-weight", "nan"],
     ["--controller", "pd", "--variation-weight", "0.03", "--objective", "paper"],
+    # a 1 rad step at t = 0: too far from rest for a planned start within 36 V
+    ["--controller", "pd", "--feedforward", "flatness+start", "--scenario", "setpoint"],
 ])
 def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -521,19 +521,21 @@ SMOOTH_REFERENCE = JointReference(
 
 
 @pytest.mark.parametrize("kind", ["pd", "it2"])
-def test_feedforward_and_voltage_figures_match_the_per_step_loop(kind):
-    """With a reference feed-forward, the twin's run and its voltage figures (total
-    variation, reversals, clipped periods) are the per-step loop's, on a plant whose
-    friction is smooth enough for rounding not to grow (eps = 1e-2)."""
+@pytest.mark.parametrize("mode, start", [("flatness", "holding"), ("flatness+start", "rest")])
+def test_feedforward_and_voltage_figures_match_the_per_step_loop(kind, mode, start):
+    """With a reference feed-forward (and with the planned start from rest), the twin's
+    run and its voltage figures (total variation, reversals, clipped periods) are the
+    per-step loop's, on a plant whose friction is smooth enough for rounding not to
+    grow (eps = 1e-2)."""
     plant = PAPER_PLANT.replace(coulomb_eps=1e-2)
     scenario = Scenario("smooth", "smooth", duration_s=3.0, reference=SMOOTH_REFERENCE,
-                        start="holding")
+                        start=start)
     vector = {"pd": np.array([8.0, 0.4, 6.0, 0.3]), "it2": IT2_VECTOR}[kind]
-    controller = dataclasses.replace(_per_step_controller(kind, vector), feedforward="flatness")
+    controller = dataclasses.replace(_per_step_controller(kind, vector), feedforward=mode)
     trajectory = run(AnalyticPlant(plant), controller, scenario)
     expected = compute_metrics(trajectory)
     batch = ControllerBatch.from_controllers([controller])
-    assert batch.feedforward == "flatness"
+    assert batch.feedforward == mode
     weight = 0.02  # rad/V
     result = simulate_batch(batch, scenario, params=plant, record=True,
                             variation_weight=weight)
@@ -547,7 +549,7 @@ def test_feedforward_and_voltage_figures_match_the_per_step_loop(kind):
     assert float(result.cost[0]) == pytest.approx(cost, rel=SAME_LOOP_RTOL)
     assert result.clipped[0] == trajectory.meta["clipped_periods"]
     # Without feedback the feed-forward alone reproduces the record's added voltage.
-    assert trajectory.meta["feedforward"] == "flatness"
+    assert trajectory.meta["feedforward"] == mode
 
 
 def test_voltage_figures_of_compiled_and_numpy_back_ends_agree():

@@ -194,7 +194,7 @@ class FuzzyController:
         evaluate in one call.
     voltage_limit : float
         Motor voltage saturation, V (keyword; the paper's 40 V, section 7).
-    feedforward : {"none", "flatness"}
+    feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to this controller's voltage wherever it runs
         (keyword; :mod:`flexjoint_mj.feedforward`). Default ``"none"``, the paper's.
 

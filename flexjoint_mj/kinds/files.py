@@ -6,8 +6,9 @@ kind's business (its record's ``from_dict``). Fuzzy controllers write
 {...}]}``, the PD baseline ``{"controller": "pd", "gravity_compensation": false,
 "joints": [{"kp": .., "kd": ..}, {...}]}``. Two top-level keys belong to every kind
 and are handled here, so no kind's parser sees them: ``"feedforward"`` (``"none"``, the
-default, or ``"flatness"``: the controller adds the reference feed-forward wherever
-it runs) and ``"meta"``, the file's provenance (command, seed, version). The formats
+default, ``"flatness"`` or ``"flatness+start"``: the controller adds the reference
+feed-forward, with or without the planned start, wherever it runs) and ``"meta"``, the
+file's provenance (command, seed, version). The formats
 are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
@@ -96,7 +97,7 @@ def with_feedforward(controller: Any, mode: str) -> Any:
     controller : controller
         A controller whose class is a dataclass with a ``feedforward`` field (every
         kind of the package; :class:`flexjoint_mj.kinds.generic.JointLawController`).
-    mode : {"none", "flatness"}
+    mode : {"none", "flatness", "flatness+start"}
         The feed-forward.
 
     Returns

@@ -254,7 +254,7 @@ class JointLawController:
         copy.
     voltage_limit : float
         The controller's own saturation, V (default the paper's 40 V).
-    feedforward : {"none", "flatness"}
+    feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to its voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`); the parameter file carries it.
 

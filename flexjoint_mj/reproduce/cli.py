@@ -39,7 +39,6 @@ from flexjoint_mj.cli import (
     run_command,
     sensors_from_args,
 )
-from flexjoint_mj.feedforward import FEEDFORWARD_MODES
 from flexjoint_mj.interrupts import Interrupted, handling_signals
 
 __all__ = ["main", "build_parser", "PROG", "DEFAULT_OUT"]
@@ -50,7 +49,7 @@ DEFAULT_OUT = pathlib.Path("renders") / "reproduction"
 
 def build_parser() -> OneLineParser:
     """Return the argument parser of the ``reproduce`` command."""
-    from flexjoint_mj.reproduce.settings import DEFAULT_SEEDS
+    from flexjoint_mj.reproduce.settings import DEFAULT_SEEDS, STUDY_FEEDFORWARD_MODES
 
     parser = OneLineParser(
         prog=PROG,
@@ -75,12 +74,14 @@ def build_parser() -> OneLineParser:
                         help="also write results.json to FILE")
     parser.add_argument("--no-videos", action="store_true",
                         help="full run: do not film T1 against IT2")
-    parser.add_argument("--feedforward", choices=FEEDFORWARD_MODES, default=None,
+    parser.add_argument("--feedforward", choices=STUDY_FEEDFORWARD_MODES, default=None,
                         help="reference feed-forward of every procedure's tunings and every "
                              "run, overriding each procedure's own (default: the paper's "
                              "none, the deployable ones' flatness); under flatness the "
                              "gravity-compensated PD is left out (the feed-forward holds "
-                             "the gravity voltage)")
+                             "the gravity voltage); the planned start (flatness+start) is not "
+                             "offered: the study's set points start too far from their "
+                             "reference for it")
     add_scheduler_argument(parser)
     add_plant_arguments(parser, rotor_mount=False)
     add_sensor_arguments(parser)

@@ -18,7 +18,7 @@ import math
 import numbers
 from typing import Any
 
-from flexjoint_mj.feedforward import FEEDFORWARD_MODES, check_feedforward
+from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.objectives import OBJECTIVES, Objective, objective
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
@@ -34,7 +34,8 @@ __all__ = ["StudyKind", "STUDY_KINDS", "study_kind", "TuningSettings", "Robustne
            "PROCEDURES", "second_procedures", "StudySettings", "full_settings",
            "quick_settings", "DEFAULT_SEEDS", "ROBUST_SEEDS", "ROBUST_DRAWS",
            "ROBUST_PARTICLES", "ROBUST_ITERATIONS", "QUICK_PARTICLES", "QUICK_ITERATIONS",
-           "PAPER_FEEDFORWARD", "DEPLOYABLE_FEEDFORWARD", "feedforward_words"]
+           "PAPER_FEEDFORWARD", "DEPLOYABLE_FEEDFORWARD", "STUDY_FEEDFORWARD_MODES",
+           "feedforward_words"]
 
 DEFAULT_SEEDS = 5  # at least five PSO seeds per controller (docs/reproduction.md)
 
@@ -43,6 +44,11 @@ PAPER_FEEDFORWARD = "none"
 
 DEPLOYABLE_FEEDFORWARD = "flatness"
 """The own feed-forward of the procedures of :func:`second_procedures`."""
+
+STUDY_FEEDFORWARD_MODES = ("none", "flatness")
+"""The feed-forward modes a study may run with: not the planned start, since the study's
+set points start 1 rad from their reference, farther than the motors can plan for
+(:mod:`flexjoint_mj.start_plan`)."""
 
 
 def feedforward_words(mode: str) -> str:
@@ -523,9 +529,11 @@ class StudySettings:
                              f"on exactly {READINGS}")
         mode = self.feedforward_override
         if mode is not None:
-            if mode not in FEEDFORWARD_MODES:
+            if mode not in STUDY_FEEDFORWARD_MODES:
                 raise ValueError(f"{owner}.feedforward_override = {mode!r}: choose None or "
-                                 f"one of {', '.join(FEEDFORWARD_MODES)}")
+                                 f"one of {', '.join(STUDY_FEEDFORWARD_MODES)} (the study's "
+                                 "set points start 1 rad from their reference, too far for "
+                                 "a planned start)")
             carried = {"the paper procedure": self.tuning.feedforward}
             carried.update((f"procedure {p.name!r}", p.tuning.feedforward)
                            for p in self.procedures)

@@ -35,7 +35,7 @@ class ControllerBatch:
         results keep. Stored as a read-only copy.
     voltage_limit : float
         The controllers' own saturation, V (default the paper's 40 V, section 7).
-    feedforward : {"none", "flatness"}
+    feedforward : {"none", "flatness", "flatness+start"}
         The reference feed-forward the controllers add (:mod:`flexjoint_mj.feedforward`).
     **options
         The kind's options (``type_reduction="exact"`` for IT2,
