@@ -34,6 +34,21 @@ keeps it inside; the best of three seeds there spends 216 V, at a tracking MRSE 
 2.5e-3 rad against 2.0e-3. The fuzzy controllers, whose gain falls near zero error,
 stay inside at 2e-2.
 
+The tracking gains ship with the feed-forward that scores them best
+(:data:`DEPLOYED_FEEDFORWARDS`): every seed's tuned controller is scored with the
+flatness feed-forward it was tuned with and with the planned start from rest
+(``flatness+start``), by its own tuning's objective (``meta.shipped.feedforward_costs``,
+the file's cost recomputed) and by that objective with four ±20 % plant draws added,
+their mean (:data:`SELECTION_DRAWS`; ``selection_costs``, ``selection_objective``).
+The lowest selection cost over seeds and feed-forwards ships: of controllers equally
+good on the nominal plant, the one that keeps its accuracy under parameter error
+(the draws are the objective's own, not the acceptance figures').
+The swarm does not tune with the planned start itself: on the nominal plant the
+planned feed-forward alone tracks to 7e-4 rad, so the swarm turns the feedback off
+(every kind, 40 x 30 swarms: ±20 % draws median 0.07-0.2 rad, unseen references
+2.5-3.5e-2), while the unplanned start from rest is a 3-5e-2 rad disturbance the
+gains have to reject.
+
 A seed's tuning is reused only if it was made by the same flags (kept beside it as
 ``<kind>-seed<N>.command.json``); otherwise its files are removed and it runs again.
 """
@@ -57,6 +72,12 @@ RECIPES = {
 }
 KIND_RECIPES = {("tracking", "pd"): ["--variation-weight", "0.0225"]}
 """Flags added to a scenario's recipe for one kind (see the module docstring)."""
+DEPLOYED_FEEDFORWARDS = {"tracking": ("flatness", "flatness+start")}
+"""Per scenario, the feed-forwards each seed's gains are scored with when shipped (default:
+the one they were tuned with); the lowest cost over seeds and these ships."""
+SELECTION_DRAWS = 4
+"""Plant draws (±20 %, their mean, as ``tune --plants 4 --robust mean``) added to the
+tuning's objective when a scenario of :data:`DEPLOYED_FEEDFORWARDS` chooses what ships."""
 
 
 def recipe(scenario: str, kind: str) -> list[str]:
@@ -83,6 +104,37 @@ def _tune(scenario: str, kind: str, seed: int, work: pathlib.Path) -> dict:
         print("$", shlex.join(command[1:]), flush=True)
         subprocess.run(command, check=True)
     return json.loads(report.read_text(encoding="utf-8"))
+
+
+def _rescored(tuned: list[dict], reports: list[dict], modes: tuple[str, ...],
+              draws: int = 0) -> tuple[dict[str, list[float]], dict]:
+    """Each seed's cost, with each feed-forward of ``modes``, under its tuning's objective
+    with ``draws`` plant draws added (their mean); and that objective's record."""
+    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
+    from flexjoint_mj.objectives import Objective
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.sensors import SensorSettings
+    from flexjoint_mj.tuning import objective_terms
+
+    costs: dict[str, list[float]] = {mode: [] for mode in modes}
+    for data, report in zip(tuned, reports, strict=True):
+        settings = data["meta"]["settings"]
+        spec = report["objective"]
+        goal = Objective(spec["name"], variation_weight=spec["variation_weight"],
+                         nudges=tuple(spec["nudges"]), draws=spec["draws"] + draws,
+                         plant_error=spec["plant_error"],
+                         draw_fields=tuple(spec["draw_fields"]), draw_seed=spec["draw_seed"],
+                         reversal_band_v=spec["reversal_band_v"],
+                         robust="mean" if draws else spec["robust"],
+                         scenario_weights=spec["scenario_weights"])
+        sensors = SensorSettings.from_dict(settings["sensors"])
+        scenario = get_scenario(settings["scenario"])
+        controller = controller_from_dict(data)
+        for mode in modes:
+            terms = objective_terms(with_feedforward(controller, mode), scenario,
+                                    objective=goal, sensors=sensors)
+            costs[mode].append(terms["cost"])
+    return costs, goal.to_dict()
 
 
 def _from_study(kind: str, folder: pathlib.Path) -> tuple[list[float], list[dict]]:
@@ -122,12 +174,23 @@ def main() -> int:
             else:
                 costs, files = _from_study(kind, args.from_study / "tunings" / "deployable")
                 command = ["python", "-m", "flexjoint_mj.reproduce", "(deployable procedure)"]
-            best = min(range(len(costs)), key=lambda s: costs[s])
-            tuned = files[best]
-            tuned["meta"]["shipped"] = {
-                "recipe": command, "seeds": list(range(len(costs))), "best_costs": costs,
-                "chosen_seed": best, "made_by": "python scripts/ship_tunings.py",
-            }
+            shipped = {"recipe": command, "seeds": list(range(len(costs))),
+                       "best_costs": costs, "made_by": "python scripts/ship_tunings.py"}
+            modes = DEPLOYED_FEEDFORWARDS.get(scenario)
+            if modes is None:
+                best = min(range(len(costs)), key=lambda s: costs[s])
+                tuned = files[best]
+            else:
+                scored, _ = _rescored(files, reports, modes)
+                selection, goal = _rescored(files, reports, modes, SELECTION_DRAWS)
+                best, mode = min(((s, m) for m in modes for s in range(len(costs))),
+                                 key=lambda pair: selection[pair[1]][pair[0]])
+                tuned = files[best]
+                tuned["feedforward"] = mode
+                shipped.update(feedforward_costs=scored, selection_objective=goal,
+                               selection_costs=selection, feedforward=mode)
+            shipped["chosen_seed"] = best
+            tuned["meta"]["shipped"] = shipped
             target = TUNED / scenario / f"{kind}.json"
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(tuned, indent=1) + "\n", encoding="utf-8")

@@ -14,6 +14,7 @@ from flexjoint_mj.acceptance import (
     sine_figures,
 )
 from flexjoint_mj.controllers import TUNED_DIR, shipped_controller
+from flexjoint_mj.kinds.files import with_feedforward
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, deployable_objective
 from flexjoint_mj.scenarios import get_scenario
 from flexjoint_mj.tuning import objective_terms
@@ -32,18 +33,32 @@ def _file(path) -> dict:
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p) for p in SHIPPED])
 def test_a_shipped_file_is_the_best_of_its_seeds_at_the_papers_swarm(path):
-    meta = _file(path)["meta"]
+    data = _file(path)
+    meta = data["meta"]
     shipped = meta["shipped"]
     costs = shipped["best_costs"]
     assert len(costs) >= 3 and len(shipped["seeds"]) == len(costs)
-    assert shipped["chosen_seed"] == int(np.argmin(costs)) == meta["seed"]
+    scored = shipped.get("feedforward_costs")
+    if scored is None:  # shipped with the feed-forward it was tuned with
+        assert shipped["chosen_seed"] == int(np.argmin(costs)) == meta["seed"]
+        assert data.get("feedforward", "none") == meta["settings"]["feedforward"]
+    else:  # each seed's gains scored with each feed-forward: the lowest selection cost ships
+        selection = shipped["selection_costs"]
+        assert list(selection) == list(scored)
+        table = np.array([selection[mode] for mode in selection])  # (modes, seeds)
+        mode, seed = np.unravel_index(np.argmin(table), table.shape)
+        assert shipped["chosen_seed"] == seed == meta["seed"]
+        assert data["feedforward"] == shipped["feedforward"] == list(selection)[mode]
+        # the tuned feed-forward's scores are the swarms' own best costs
+        np.testing.assert_allclose(scored[meta["settings"]["feedforward"]], costs,
+                                   rtol=ROUNDING)
     settings = meta["settings"]
     assert (settings["particles"], settings["iterations"]) == (150, 100)
     assert settings["feedforward"] == "flatness"
     objective = settings["objective"]
     assert (objective if isinstance(objective, str) else objective["name"]) == "deployable"
     cost = meta.get("best_cost_twin", meta.get("best_cost"))
-    assert cost == min(costs)
+    assert cost == costs[meta["seed"]]  # the file's own swarm cost, its seed's entry
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p) for p in SHIPPED])
@@ -61,13 +76,32 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
 
     sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings
                else None)
-    terms = objective_terms(shipped_controller(kind, scenario_name), get_scenario(scenario_name),
-                            objective=goal, sensors=sensors)
+    shipped = shipped_controller(kind, scenario_name)
+    tuned = with_feedforward(shipped, settings["feedforward"])  # as the swarm ran it
+    terms = objective_terms(tuned, get_scenario(scenario_name), objective=goal,
+                            sensors=sensors)
     assert terms["cost"] == pytest.approx(meta.get("best_cost_twin", meta.get("best_cost")),
                                           rel=ROUNDING)
     if "mrse_twin" in meta:
         nominal = terms["scenarios"][scenario_name]["plants"]["nominal"]["mrse"]
         assert nominal == pytest.approx(meta["mrse_twin"], rel=ROUNDING)
+    scored = meta["shipped"].get("feedforward_costs")
+    if scored is not None:  # and as it ships, with its own feed-forward
+        terms = objective_terms(shipped, get_scenario(scenario_name), objective=goal,
+                                sensors=sensors)
+        assert terms["cost"] == pytest.approx(scored[shipped.feedforward][meta["seed"]],
+                                              rel=ROUNDING)
+        # its selection cost: the same objective with the selection's plant draws
+        spec = meta["shipped"]["selection_objective"]
+        assert spec["robust"] == "mean" and spec["draws"] > 0
+        chooser = deployable_objective(draws=spec["draws"], plant_error=spec["plant_error"],
+                                       variation_weight=spec["variation_weight"],
+                                       robust=spec["robust"])
+        assert chooser.to_dict() == spec
+        terms = objective_terms(shipped, get_scenario(scenario_name), objective=chooser,
+                                sensors=sensors)
+        selection = meta["shipped"]["selection_costs"][shipped.feedforward][meta["seed"]]
+        assert terms["cost"] == pytest.approx(selection, rel=ROUNDING)
 
 
 @pytest.fixture(scope="module")
@@ -127,15 +161,13 @@ def tracking():
             for kind in KINDS}
 
 
-# Known misses, measured (the closing figures of docs/deployable-control.md): the PD,
-# tuned to keep its voltage variation through the sensors inside 400 V, tracks at
-# 2.5e-3 rad with 5.7e-3 rad after 0.5 s; tuned on the nominal plant, the feed-forward
-# believing it, every kind loses accuracy under 20 % error; T1 tracks the slow sines
-# at 1.6e-2 rad.
-ACCURACY_MISSES = {"pd"}
+# Known misses, measured (the closing figures of docs/deployable-control.md): tuned on
+# the nominal plant, the feed-forward believing it, every kind loses accuracy under
+# 20 % error (median 1.3-1.9e-2 rad against 6e-3).
+ACCURACY_MISSES: set[str] = set()
 SENSOR_MISSES: set[str] = set()
 DRAW_MISSES = {"t1", "it2", "pd"}
-UNSEEN_MISSES = {"t1"}
+UNSEEN_MISSES: set[str] = set()
 
 
 def _known_miss(kind, misses, reason):
@@ -143,7 +175,7 @@ def _known_miss(kind, misses, reason):
             if kind in misses else kind)
 
 
-@pytest.mark.parametrize("kind", [_known_miss(k, ACCURACY_MISSES, "2.5e-3 rad, 5.7e-3 max")
+@pytest.mark.parametrize("kind", [_known_miss(k, ACCURACY_MISSES, "tracking accuracy")
                                   for k in KINDS])
 def test_the_deployable_tracking_tunings_are_accurate_on_mujoco(kind, tracking):
     target = TRACKING_TARGETS
@@ -181,7 +213,7 @@ def test_the_deployable_tracking_tunings_under_parameter_error(kind, tracking):
     assert tracking[kind]["draws_median_mrse_rad"] <= TRACKING_TARGETS["draws_median_mrse_rad"]
 
 
-@pytest.mark.parametrize("kind", [_known_miss(k, UNSEEN_MISSES, "slow sines at 1.6e-2 rad")
+@pytest.mark.parametrize("kind", [_known_miss(k, UNSEEN_MISSES, "unseen references")
                                   for k in KINDS])
 def test_the_deployable_tracking_tunings_on_references_they_never_saw(kind, tracking):
     worst = max(r["mrse_rad"] for r in tracking[kind]["references"].values())
