@@ -93,14 +93,24 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
 @functools.lru_cache(maxsize=16)
 def _flatness_voltages(mode: str, scenario: Scenario, model: PlantParams) -> np.ndarray:
     from flexjoint_mj.feedforward import feedforward_voltages
-    from flexjoint_mj.start_plan import planned_feedforward_voltages
+    from flexjoint_mj.scenarios import with_duration
+    from flexjoint_mj.start_plan import PLAN_LONGEST_S, planned_feedforward_voltages
 
-    derivatives = scenario.reference_derivatives(4)
+    period = scenario.control_period_s
     if mode == "flatness+start":
-        voltages = planned_feedforward_voltages(
-            derivatives, scenario.initial_state(model), scenario.control_period_s, model)
+        # Planned on at least the longest plan's samples: a run shorter than its plan
+        # gets the plan's first periods, since the plan does not depend on the run's length.
+        rows = scenario.n_steps + 1
+        longest = math.ceil(PLAN_LONGEST_S / period - 1e-9) * period
+        longer = scenario if scenario.duration_s >= longest else with_duration(scenario,
+                                                                               longest)
+        voltages = planned_feedforward_voltages(longer.reference_derivatives(4),
+                                                longer.initial_state(model), period, model)
+        if longer is not scenario:
+            voltages = voltages[:rows].copy()
+            voltages[-1] = voltages[-2]  # the last row repeats, as every voltage record
     else:
-        voltages = feedforward_voltages(derivatives, scenario.control_period_s, model)
+        voltages = feedforward_voltages(scenario.reference_derivatives(4), period, model)
     voltages.setflags(write=False)
     return voltages
 

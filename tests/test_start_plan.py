@@ -151,3 +151,14 @@ def test_the_plan_uses_the_model_not_the_plant():
     b = scenario_feedforward("flatness+start", scenario, heavier)
     assert not np.array_equal(a, b)  # the model is what the plan believes in
     assert np.array_equal(a, scenario_feedforward("flatness+start", scenario, PAPER_PLANT))
+
+
+def test_a_run_shorter_than_its_plan_gets_the_plans_first_periods():
+    """The plan does not depend on the run's length: a 0.1 s run (shorter than the
+    0.26 s plan) starts with the same voltages as the 10 s run."""
+    short = dataclasses.replace(TRACKING, duration_s=0.1)
+    long_run = scenario_feedforward("flatness+start", TRACKING, PAPER_PLANT)
+    short_run = scenario_feedforward("flatness+start", short, PAPER_PLANT)
+    assert short_run.shape == (101, 2)
+    np.testing.assert_array_equal(short_run[:100], long_run[:100])
+    np.testing.assert_array_equal(short_run[100], short_run[99])  # the record's last row
