@@ -36,8 +36,10 @@ smoothed term ``c tanh(q' / eps)`` has the slope ``c / eps`` (500 N·m·s/rad wi
 feed-forward's smoothing): a flat state from rest would need the links' third and
 fourth derivatives in the thousands and rotor speeds far beyond what 40 V gives. The
 real friction opposes the planned sag, so the arm sags less than planned; the
-feedback sees the difference. From ``T`` on, and wherever the reference itself
-moves after ``T``, the flatness feed-forward keeps its own friction model.
+feedback sees the difference. Over ``[0, T]`` that holds for the reference's own
+motion too (a reference moving from ``t = 0``, a sine, is fed forward without
+friction until ``T``); from ``T`` on the flatness feed-forward keeps its own
+friction model.
 
 Everything here is numpy and pure: the plan depends on the reference's first
 samples, the start state and the model, never on the plant that runs it (a study of
@@ -239,6 +241,9 @@ def plan_start(derivatives: np.ndarray, start_state: np.ndarray, period_s: float
     steps = derivatives.shape[1] - 1
     grid = max(1, int(round(PLAN_GRID_S / period)))
     longest = min(steps, int(math.floor(PLAN_LONGEST_S / period + 1e-9)))
+    if longest < grid:
+        raise ValueError(f"a planned start needs at least {grid * period:g} s of reference "
+                         f"samples, got {steps * period:g} s")
     best = (math.inf, 0.0)
     for n in range(grid, longest + 1, grid):
         duration = n * period

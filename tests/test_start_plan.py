@@ -139,6 +139,9 @@ def test_a_start_the_motors_cannot_plan_is_refused_in_one_line():
     assert "\n" not in str(error.value)
     with pytest.raises(ValueError, match="budget_fraction"):
         _plan(budget_fraction=1.5)
+    derivatives = TRACKING.reference_derivatives(4)[:, :5]  # 4 ms of samples
+    with pytest.raises(ValueError, match="needs at least 0.01 s"):
+        plan_start(derivatives, TRACKING.initial_state(PAPER_PLANT), 1e-3, PAPER_PLANT)
 
 
 def test_the_plan_uses_the_model_not_the_plant():
