@@ -2,11 +2,26 @@
 
 Each (scenario, kind, seed) is one ``python -m flexjoint_mj.tune`` run of the scenario's
 recipe below at the paper's swarm (150 particles x 100 iterations), kept in ``--work``
-with its checkpoint, so an interrupted run resumes and a finished one is reused. The
-seed with the lowest best cost becomes
-``flexjoint_mj/data/tuned/deployable/<scenario>/<kind>.json``: the tuned parameter
-file itself (its ``meta`` is ``tune``'s provenance), with ``meta.shipped`` added: the
-recipe, every seed's best cost and which one won.
+with its checkpoint, so an interrupted run resumes and a finished one is reused. One
+seed becomes ``flexjoint_mj/data/tuned/deployable/<scenario>/<kind>.json``: the tuned
+parameter file itself (its ``meta`` is ``tune``'s provenance), with ``meta.shipped``
+added: the recipe, every seed's best cost, the scores below and which seed won.
+
+Which seed: every seed's tuned controller is scored by its own tuning's objective
+(``feedforward_costs``: the file's cost recomputed) and by that objective with four
+±20 % plant draws added, their mean (:data:`SELECTION_DRAWS`; ``selection_costs``,
+``selection_objective``), and the lowest selection cost ships: of controllers about
+equally good on the nominal plant, the one that keeps its accuracy under parameter
+error. The draws are the objective's own (its ``draw_seed``), not the acceptance
+figures'. By the nominal cost alone the set point's T1 (seed 0) would lose 2.5 times
+its cost to the draws where seed 2 loses 1.15 times, and the tracking IT2 (seed 2)
+0.38 rad to 20 % less winding resistance on joint 1. On ``tracking``
+(:data:`BUDGETED`) only candidates whose voltages keep a deployable tracking
+controller's budget on the nominal plant, ideal and through the realistic sensors,
+are chosen from (``within_budget``: reversals, total variation, no saturation after
+the start; accuracy is not looked at): the draws favour stiffer gains, whose encoder
+noise the objective's variation term prices but does not cap (the tracking PD of seed
+4 spends 524 V through the sensors, against a budget of 400).
 
     python scripts/ship_tunings.py --work /tmp/ship [--scenarios tracking,sine] [--seeds 3]
     python scripts/ship_tunings.py --work /tmp/ship --scenarios setpoint --from-study DIR
@@ -34,15 +49,9 @@ keeps it inside; the best of three seeds there spends 216 V, at a tracking MRSE 
 2.5e-3 rad against 2.0e-3. The fuzzy controllers, whose gain falls near zero error,
 stay inside at 2e-2.
 
-The tracking gains ship with the feed-forward that scores them best
-(:data:`DEPLOYED_FEEDFORWARDS`): every seed's tuned controller is scored with the
-flatness feed-forward it was tuned with and with the planned start from rest
-(``flatness+start``), by its own tuning's objective (``meta.shipped.feedforward_costs``,
-the file's cost recomputed) and by that objective with four ±20 % plant draws added,
-their mean (:data:`SELECTION_DRAWS`; ``selection_costs``, ``selection_objective``).
-The lowest selection cost over seeds and feed-forwards ships: of controllers equally
-good on the nominal plant, the one that keeps its accuracy under parameter error
-(the draws are the objective's own, not the acceptance figures').
+The tracking gains are scored so with the flatness feed-forward they were tuned with
+and with the planned start from rest (``flatness+start``,
+:data:`DEPLOYED_FEEDFORWARDS`), and the lowest over seeds and feed-forwards ships.
 The swarm does not tune with the planned start itself: on the nominal plant the
 planned feed-forward alone tracks to 7e-4 rad, so the swarm turns the feedback off
 (every kind, 40 x 30 swarms: ±20 % draws median 0.07-0.2 rad, unseen references
@@ -76,8 +85,11 @@ DEPLOYED_FEEDFORWARDS = {"tracking": ("flatness", "flatness+start")}
 """Per scenario, the feed-forwards each seed's gains are scored with when shipped (default:
 the one they were tuned with); the lowest cost over seeds and these ships."""
 SELECTION_DRAWS = 4
-"""Plant draws (±20 %, their mean, as ``tune --plants 4 --robust mean``) added to the
-tuning's objective when a scenario of :data:`DEPLOYED_FEEDFORWARDS` chooses what ships."""
+"""Plant draws (±20 %, their mean, as ``tune --plants 4 --robust mean``) added to each
+tuning's objective to choose which seed (and feed-forward) ships."""
+BUDGETED = ("tracking",)
+"""Scenarios whose candidates must keep the voltage budget of a deployable tracking
+controller (:func:`_within_budget`) to be chosen."""
 
 
 def recipe(scenario: str, kind: str) -> list[str]:
@@ -106,10 +118,11 @@ def _tune(scenario: str, kind: str, seed: int, work: pathlib.Path) -> dict:
     return json.loads(report.read_text(encoding="utf-8"))
 
 
-def _rescored(tuned: list[dict], reports: list[dict], modes: tuple[str, ...],
+def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
               draws: int = 0) -> tuple[dict[str, list[float]], dict]:
     """Each seed's cost, with each feed-forward of ``modes``, under its tuning's objective
-    with ``draws`` plant draws added (their mean); and that objective's record."""
+    (``objectives``, as recorded) with ``draws`` plant draws added (their mean); and that
+    objective's record."""
     from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
     from flexjoint_mj.objectives import Objective
     from flexjoint_mj.scenarios import get_scenario
@@ -117,9 +130,8 @@ def _rescored(tuned: list[dict], reports: list[dict], modes: tuple[str, ...],
     from flexjoint_mj.tuning import objective_terms
 
     costs: dict[str, list[float]] = {mode: [] for mode in modes}
-    for data, report in zip(tuned, reports, strict=True):
+    for data, spec in zip(tuned, objectives, strict=True):
         settings = data["meta"]["settings"]
-        spec = report["objective"]
         goal = Objective(spec["name"], variation_weight=spec["variation_weight"],
                          nudges=tuple(spec["nudges"]), draws=spec["draws"] + draws,
                          plant_error=spec["plant_error"],
@@ -127,7 +139,8 @@ def _rescored(tuned: list[dict], reports: list[dict], modes: tuple[str, ...],
                          reversal_band_v=spec["reversal_band_v"],
                          robust="mean" if draws else spec["robust"],
                          scenario_weights=spec["scenario_weights"])
-        sensors = SensorSettings.from_dict(settings["sensors"])
+        sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings
+                   else None)
         scenario = get_scenario(settings["scenario"])
         controller = controller_from_dict(data)
         for mode in modes:
@@ -135,6 +148,43 @@ def _rescored(tuned: list[dict], reports: list[dict], modes: tuple[str, ...],
                                     objective=goal, sensors=sensors)
             costs[mode].append(terms["cost"])
     return costs, goal.to_dict()
+
+
+def _within_budget(data: dict, mode: str) -> bool:
+    """Whether a candidate keeps the voltage budget on the nominal plant (twin).
+
+    The limits a deployable tracking controller's voltages must keep, ideal and through
+    the realistic sensors (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`,
+    :data:`~flexjoint_mj.acceptance.SENSOR_TARGETS`): reversals, total variation, no
+    saturation after the start. Accuracy is not looked at.
+    """
+    from flexjoint_mj.acceptance import (
+        REVERSAL_BAND_V,
+        SENSOR_TARGETS,
+        TRACKING_TARGETS,
+        loop_figures,
+    )
+    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
+    from flexjoint_mj.params import PAPER_PLANT
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.sensors import REALISTIC
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    controller = with_feedforward(controller_from_dict(data), mode)
+    scenario = get_scenario(data["meta"]["settings"]["scenario"])
+    batch = ControllerBatch.from_controllers([controller])
+    ideal, sensed = (
+        loop_figures(simulate_batch(batch, scenario, record=True, sensors=sensors,
+                                    reversal_band_v=REVERSAL_BAND_V,
+                                    feedforward_model=PAPER_PLANT), 0)
+        for sensors in (None, REALISTIC))
+    return (max(ideal["reversals_per_motor"]) <= TRACKING_TARGETS["reversals_per_motor"]
+            and max(ideal["total_variation_v_per_motor"])
+            <= TRACKING_TARGETS["total_variation_v_per_motor"]
+            and ideal["saturated_periods_after_settle"] == 0
+            and max(sensed["reversals_per_motor"]) <= SENSOR_TARGETS["reversals_per_motor"]
+            and max(sensed["total_variation_v_per_motor"])
+            <= SENSOR_TARGETS["total_variation_v_per_motor"])
 
 
 def _from_study(kind: str, folder: pathlib.Path) -> tuple[list[float], list[dict]]:
@@ -166,6 +216,7 @@ def main() -> int:
                 reports = [_tune(scenario, kind, seed, args.work)
                            for seed in range(args.seeds)]
                 costs = [r["best_cost"] for r in reports]
+                objectives = [r["objective"] for r in reports]
                 files = [json.loads((args.work / scenario / f"{kind}-seed{seed}.json")
                                     .read_text(encoding="utf-8"))
                          for seed in range(args.seeds)]
@@ -173,24 +224,27 @@ def main() -> int:
                            "--seed", "N"]
             else:
                 costs, files = _from_study(kind, args.from_study / "tunings" / "deployable")
+                objectives = [f["meta"]["settings"]["objective"] for f in files]
                 command = ["python", "-m", "flexjoint_mj.reproduce", "(deployable procedure)"]
-            shipped = {"recipe": command, "seeds": list(range(len(costs))),
-                       "best_costs": costs, "made_by": "python scripts/ship_tunings.py"}
-            modes = DEPLOYED_FEEDFORWARDS.get(scenario)
-            if modes is None:
-                best = min(range(len(costs)), key=lambda s: costs[s])
-                tuned = files[best]
-            else:
-                scored, _ = _rescored(files, reports, modes)
-                selection, goal = _rescored(files, reports, modes, SELECTION_DRAWS)
-                best, mode = min(((s, m) for m in modes for s in range(len(costs))),
-                                 key=lambda pair: selection[pair[1]][pair[0]])
-                tuned = files[best]
-                tuned["feedforward"] = mode
-                shipped.update(feedforward_costs=scored, selection_objective=goal,
-                               selection_costs=selection, feedforward=mode)
-            shipped["chosen_seed"] = best
-            tuned["meta"]["shipped"] = shipped
+            modes = DEPLOYED_FEEDFORWARDS.get(scenario,
+                                              (files[0]["meta"]["settings"]["feedforward"],))
+            scored, _ = _rescored(files, objectives, modes)
+            selection, goal = _rescored(files, objectives, modes, SELECTION_DRAWS)
+            candidates = [(s, m) for m in modes for s in range(len(costs))]
+            budget = None
+            if scenario in BUDGETED:
+                budget = {m: [_within_budget(files[s], m) for s in range(len(costs))]
+                          for m in modes}
+                kept = [(s, m) for s, m in candidates if budget[m][s]]
+                candidates = kept or candidates  # none keeps it: the best of all, flagged
+            best, mode = min(candidates, key=lambda pair: selection[pair[1]][pair[0]])
+            tuned = files[best]
+            tuned["feedforward"] = mode
+            tuned["meta"]["shipped"] = {
+                "recipe": command, "seeds": list(range(len(costs))), "best_costs": costs,
+                "feedforward_costs": scored, "selection_objective": goal,
+                "selection_costs": selection, "within_budget": budget, "feedforward": mode,
+                "chosen_seed": best, "made_by": "python scripts/ship_tunings.py"}
             target = TUNED / scenario / f"{kind}.json"
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(tuned, indent=1) + "\n", encoding="utf-8")

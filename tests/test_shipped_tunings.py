@@ -38,20 +38,19 @@ def test_a_shipped_file_is_the_best_of_its_seeds_at_the_papers_swarm(path):
     shipped = meta["shipped"]
     costs = shipped["best_costs"]
     assert len(costs) >= 3 and len(shipped["seeds"]) == len(costs)
-    scored = shipped.get("feedforward_costs")
-    if scored is None:  # shipped with the feed-forward it was tuned with
-        assert shipped["chosen_seed"] == int(np.argmin(costs)) == meta["seed"]
-        assert data.get("feedforward", "none") == meta["settings"]["feedforward"]
-    else:  # each seed's gains scored with each feed-forward: the lowest selection cost ships
-        selection = shipped["selection_costs"]
-        assert list(selection) == list(scored)
-        table = np.array([selection[mode] for mode in selection])  # (modes, seeds)
-        mode, seed = np.unravel_index(np.argmin(table), table.shape)
-        assert shipped["chosen_seed"] == seed == meta["seed"]
-        assert data["feedforward"] == shipped["feedforward"] == list(selection)[mode]
-        # the tuned feed-forward's scores are the swarms' own best costs
-        np.testing.assert_allclose(scored[meta["settings"]["feedforward"]], costs,
-                                   rtol=ROUNDING)
+    # Each seed's gains scored with each feed-forward offered: the lowest selection cost
+    # ships (on tracking, of the candidates keeping the voltage budget), and the tuned
+    # feed-forward's scores are the swarms' own best costs.
+    scored, selection = shipped["feedforward_costs"], shipped["selection_costs"]
+    assert list(selection) == list(scored)
+    table = np.array([selection[mode] for mode in selection])  # (modes, seeds)
+    budget = shipped["within_budget"]
+    if budget is not None and any(any(row) for row in budget.values()):
+        table = np.where(np.array([budget[mode] for mode in selection]), table, np.inf)
+    mode, seed = np.unravel_index(np.argmin(table), table.shape)
+    assert shipped["chosen_seed"] == seed == meta["seed"]
+    assert data["feedforward"] == shipped["feedforward"] == list(selection)[mode]
+    np.testing.assert_allclose(scored[meta["settings"]["feedforward"]], costs, rtol=ROUNDING)
     settings = meta["settings"]
     assert (settings["particles"], settings["iterations"]) == (150, 100)
     assert settings["feedforward"] == "flatness"
@@ -85,23 +84,23 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
     if "mrse_twin" in meta:
         nominal = terms["scenarios"][scenario_name]["plants"]["nominal"]["mrse"]
         assert nominal == pytest.approx(meta["mrse_twin"], rel=ROUNDING)
-    scored = meta["shipped"].get("feedforward_costs")
-    if scored is not None:  # and as it ships, with its own feed-forward
-        terms = objective_terms(shipped, get_scenario(scenario_name), objective=goal,
-                                sensors=sensors)
-        assert terms["cost"] == pytest.approx(scored[shipped.feedforward][meta["seed"]],
-                                              rel=ROUNDING)
-        # its selection cost: the same objective with the selection's plant draws
-        spec = meta["shipped"]["selection_objective"]
-        assert spec["robust"] == "mean" and spec["draws"] > 0
-        chooser = deployable_objective(draws=spec["draws"], plant_error=spec["plant_error"],
-                                       variation_weight=spec["variation_weight"],
-                                       robust=spec["robust"])
-        assert chooser.to_dict() == spec
-        terms = objective_terms(shipped, get_scenario(scenario_name), objective=chooser,
-                                sensors=sensors)
-        selection = meta["shipped"]["selection_costs"][shipped.feedforward][meta["seed"]]
-        assert terms["cost"] == pytest.approx(selection, rel=ROUNDING)
+    # and as it ships, with its own feed-forward
+    scored = meta["shipped"]["feedforward_costs"]
+    terms = objective_terms(shipped, get_scenario(scenario_name), objective=goal,
+                            sensors=sensors)
+    assert terms["cost"] == pytest.approx(scored[shipped.feedforward][meta["seed"]],
+                                          rel=ROUNDING)
+    # its selection cost: the same objective with the selection's plant draws
+    spec = meta["shipped"]["selection_objective"]
+    assert spec["robust"] == "mean" and spec["draws"] > 0
+    chooser = deployable_objective(draws=spec["draws"], plant_error=spec["plant_error"],
+                                   variation_weight=spec["variation_weight"],
+                                   robust=spec["robust"])
+    assert chooser.to_dict() == spec
+    terms = objective_terms(shipped, get_scenario(scenario_name), objective=chooser,
+                            sensors=sensors)
+    selection = meta["shipped"]["selection_costs"][shipped.feedforward][meta["seed"]]
+    assert terms["cost"] == pytest.approx(selection, rel=ROUNDING)
 
 
 @pytest.fixture(scope="module")
@@ -128,9 +127,10 @@ def test_the_deployable_set_point_holds_still_and_keeps_the_papers_accuracy(kind
 
 
 # The sine tunings minimise MRSE plus voltage variation over the whole run, with its
-# 1 rad initial error; nothing in that cost asks for the last second's accuracy, which
-# the best IT2 seed misses (8.5e-4 rad against 5e-4): a known miss, kept visible.
-SINE_TAIL_MISSES = {"it2"}
+# 1 rad initial error; nothing in that cost asks for the last second's accuracy (the
+# IT2 seed with the lowest nominal cost ends at 8.5e-4 rad against 5e-4; the one chosen
+# with the plant draws at 1e-4). No known miss today; a kind added here is one.
+SINE_TAIL_MISSES: set[str] = set()
 
 
 @pytest.fixture(scope="module")
