@@ -150,6 +150,13 @@ def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
     return costs, goal.to_dict()
 
 
+def feedforward_keys(mode: str) -> dict[str, str]:
+    """The parameter-file keys of feed-forward ``mode`` (the package's own writing)."""
+    from flexjoint_mj.kinds.files import feedforward_keys as keys
+
+    return keys(mode)
+
+
 def _within_budget(data: dict, mode: str) -> bool:
     """Whether a candidate keeps the voltage budget on the nominal plant (twin).
 
@@ -239,7 +246,9 @@ def main() -> int:
                 candidates = kept or candidates  # none keeps it: the best of all, flagged
             best, mode = min(candidates, key=lambda pair: selection[pair[1]][pair[0]])
             tuned = files[best]
-            tuned["feedforward"] = mode
+            tuned.pop("feedforward", None)
+            tuned.pop("feedforward_start", None)
+            tuned.update(feedforward_keys(mode))
             tuned["meta"]["shipped"] = {
                 "recipe": command, "seeds": list(range(len(costs))), "best_costs": costs,
                 "feedforward_costs": scored, "selection_objective": goal,

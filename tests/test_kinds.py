@@ -181,3 +181,16 @@ def test_feedforward_travels_with_the_file(name, tmp_path):
     data["feedforward"] = "sideways"
     with pytest.raises(ValueError, match="feedforward = 'sideways'"):
         controller_from_dict(data)
+    # The planned start: "feedforward" keeps its two values, "feedforward_start" says it.
+    save_controller(with_feedforward(controller, "flatness+start"), tmp_path / "start.json")
+    data = json.loads((tmp_path / "start.json").read_text())
+    assert (data["feedforward"], data["feedforward_start"]) == ("flatness", "planned")
+    assert load_controller(tmp_path / "start.json").feedforward == "flatness+start"
+    assert "feedforward_start" not in json.loads((tmp_path / "ff.json").read_text())
+    for start, mode, message in (("sideways", "flatness", "feedforward_start = 'sideways'"),
+                                 ("planned", "none", "needs feedforward 'flatness'")):
+        with pytest.raises(ValueError, match=message):
+            controller_from_dict({**data, "feedforward": mode, "feedforward_start": start})
+    # "reference" (the default) is the flatness feed-forward itself
+    assert controller_from_dict({**data, "feedforward_start": "reference"}).feedforward \
+        == "flatness"

@@ -14,7 +14,7 @@ from flexjoint_mj.acceptance import (
     sine_figures,
 )
 from flexjoint_mj.controllers import TUNED_DIR, shipped_controller
-from flexjoint_mj.kinds.files import with_feedforward
+from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, deployable_objective
 from flexjoint_mj.scenarios import get_scenario
 from flexjoint_mj.tuning import objective_terms
@@ -49,7 +49,8 @@ def test_a_shipped_file_is_the_best_of_its_seeds_at_the_papers_swarm(path):
         table = np.where(np.array([budget[mode] for mode in selection]), table, np.inf)
     mode, seed = np.unravel_index(np.argmin(table), table.shape)
     assert shipped["chosen_seed"] == seed == meta["seed"]
-    assert data["feedforward"] == shipped["feedforward"] == list(selection)[mode]
+    assert (controller_from_dict(data).feedforward == shipped["feedforward"]
+            == list(selection)[mode])
     np.testing.assert_allclose(scored[meta["settings"]["feedforward"]], costs, rtol=ROUNDING)
     settings = meta["settings"]
     assert (settings["particles"], settings["iterations"]) == (150, 100)

@@ -6,9 +6,11 @@ kind's business (its record's ``from_dict``). Fuzzy controllers write
 {...}]}``, the PD baseline ``{"controller": "pd", "gravity_compensation": false,
 "joints": [{"kp": .., "kd": ..}, {...}]}``. Two top-level keys belong to every kind
 and are handled here, so no kind's parser sees them: ``"feedforward"`` (``"none"``, the
-default, ``"flatness"`` or ``"flatness+start"``: the controller adds the reference
-feed-forward, with or without the planned start, wherever it runs) and ``"meta"``, the
-file's provenance (command, seed, version). The formats
+default, or ``"flatness"``: the controller adds the reference feed-forward wherever
+it runs) with ``"feedforward_start"`` (``"reference"``, the default, or ``"planned"``:
+the feed-forward starts with a planned start from the scenario's initial state, the
+``"flatness+start"`` mode), and ``"meta"``, the file's provenance (command, seed,
+version). The formats
 are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
@@ -31,7 +33,8 @@ from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
 
 __all__ = ["ParameterFileError", "controller_from_dict", "controller_to_dict",
-           "load_controller", "save_controller", "file_data", "with_feedforward"]
+           "load_controller", "save_controller", "file_data", "with_feedforward",
+           "feedforward_keys", "FILE_KEYS", "FEEDFORWARD_STARTS"]
 
 
 class ParameterFileError(ValueError):
@@ -78,15 +81,52 @@ def controller_from_dict(data: Any) -> Any:
         kind = get_kind(name)
     except KindError as error:
         raise ParameterFileError(f"controller = {name!r}: {error}") from None
-    body = {key: value for key, value in data.items() if key not in ("meta", "feedforward")}
+    body = {key: value for key, value in data.items() if key not in FILE_KEYS}
     try:
-        mode = check_feedforward(data.get("feedforward", "none"))
+        mode = _file_feedforward(data)
         controller = kind.from_dict(body)
         return with_feedforward(controller, mode) if mode != "none" else controller
     except ParameterFileError:
         raise
     except ValueError as error:
         raise ParameterFileError(str(error)) from None
+
+
+FILE_KEYS = ("meta", "feedforward", "feedforward_start")
+"""The top-level keys every kind's file may carry, which no kind's parser sees."""
+
+FEEDFORWARD_STARTS = ("reference", "planned")
+"""``"feedforward_start"`` of a file: the flatness feed-forward from the reference's own
+state (the default), or after a planned start (the ``"flatness+start"`` mode)."""
+
+
+def feedforward_keys(mode: str) -> dict[str, str]:
+    """Return the file keys of feed-forward ``mode`` (none for ``"none"``, the default).
+
+    ``"flatness+start"`` is written ``"feedforward": "flatness"`` with
+    ``"feedforward_start": "planned"``, so that ``"feedforward"`` keeps its two values.
+    """
+    mode = check_feedforward(mode)
+    if mode == "none":
+        return {}
+    if mode == "flatness+start":
+        return {"feedforward": "flatness", "feedforward_start": "planned"}
+    return {"feedforward": mode}
+
+
+def _file_feedforward(data: Mapping[str, Any]) -> str:
+    """The feed-forward mode a file's keys say (see :func:`feedforward_keys`)."""
+    mode = check_feedforward(data.get("feedforward", "none"))
+    start = data.get("feedforward_start", "reference")
+    if start not in FEEDFORWARD_STARTS:
+        raise ParameterFileError(f"feedforward_start = {start!r}: choose one of "
+                                 f"{', '.join(map(repr, FEEDFORWARD_STARTS))}")
+    if start == "planned":
+        if mode != "flatness":
+            raise ParameterFileError(f"feedforward_start = 'planned' needs feedforward "
+                                     f"'flatness', not {mode!r}")
+        return "flatness+start"
+    return mode
 
 
 def with_feedforward(controller: Any, mode: str) -> Any:
@@ -135,9 +175,7 @@ def controller_to_dict(controller: Any) -> dict[str, Any]:
             f"controller {controller!r} has no to_dict(): cannot write it as a parameter file"
         )
     data = dict(to_dict())
-    mode = getattr(controller, "feedforward", "none")
-    if mode != "none":
-        data["feedforward"] = mode
+    data.update(feedforward_keys(getattr(controller, "feedforward", "none")))
     return data
 
 
