@@ -82,19 +82,20 @@ def test_the_plan_is_the_shortest_within_the_budget():
     plan, derivatives = _plan()
     budget = 0.9 * PAPER_PLANT.voltage_limit
     assert plan.peak_voltage_v <= budget
-    # One grid step shorter asks more than the budget (what makes it the shortest).
-    shorter = plan_start(derivatives, TRACKING.initial_state(PAPER_PLANT), 1e-3, PAPER_PLANT,
-                         budget_fraction=1.0)
-    assert shorter.duration_s <= plan.duration_s
-    x0 = TRACKING.initial_state(PAPER_PLANT)
-    duration = plan.duration_s - PLAN_GRID_S
+    # Every shorter length of the grid asks more than the budget (brute force): what
+    # makes it the shortest.
     from flexjoint_mj.start_plan import _coefficients, _plan_voltages
 
-    trial = StartPlan(duration, _coefficients(initial_offsets(derivatives[:, 0], x0,
-                                                              plan_model(PAPER_PLANT)),
-                                              duration), 0.0)
-    assert np.max(np.abs(_plan_voltages(trial, derivatives, 1e-3,
-                                        plan_model(PAPER_PLANT)))) > budget
+    x0 = TRACKING.initial_state(PAPER_PLANT)
+    offsets = initial_offsets(derivatives[:, 0], x0, plan_model(PAPER_PLANT))
+    steps = int(round(plan.duration_s / PLAN_GRID_S))
+    for duration in PLAN_GRID_S * np.arange(1, steps):
+        trial = StartPlan(duration, _coefficients(offsets, duration), 0.0)
+        peak = np.max(np.abs(_plan_voltages(trial, derivatives, 1e-3, plan_model(PAPER_PLANT))))
+        assert peak > budget, duration
+    # and a larger budget never asks for a longer plan
+    wider = plan_start(derivatives, x0, 1e-3, PAPER_PLANT, budget_fraction=1.0)
+    assert wider.duration_s <= plan.duration_s
 
 
 def test_the_planned_voltages_alone_move_the_arm_from_rest_onto_the_reference():
