@@ -54,7 +54,7 @@ and with the planned start from rest (``flatness+start``,
 :data:`DEPLOYED_FEEDFORWARDS`), and the lowest over seeds and feed-forwards ships.
 The swarm does not tune with the planned start itself: on the nominal plant the
 planned feed-forward alone tracks to 7e-4 rad, so the swarm turns the feedback off
-(every kind, 40 x 30 swarms: ±20 % draws median 0.07-0.2 rad, unseen references
+(every kind, 40 x 30 swarms: ±20 % draws median 0.04-0.2 rad, unseen references
 2.5-3.5e-2), while the unplanned start from rest is a 3-5e-2 rad disturbance the
 gains have to reject.
 
@@ -150,13 +150,6 @@ def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
     return costs, goal.to_dict()
 
 
-def feedforward_keys(mode: str) -> dict[str, str]:
-    """The parameter-file keys of feed-forward ``mode`` (the package's own writing)."""
-    from flexjoint_mj.kinds.files import feedforward_keys as keys
-
-    return keys(mode)
-
-
 def _within_budget(data: dict, mode: str) -> bool:
     """Whether a candidate keeps the voltage budget on the nominal plant (twin).
 
@@ -205,6 +198,8 @@ def _from_study(kind: str, folder: pathlib.Path) -> tuple[list[float], list[dict
 
 
 def main() -> int:
+    from flexjoint_mj.kinds.files import feedforward_keys
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=pathlib.Path, required=True,
                         help="folder for the seeds' tunings, reports and checkpoints")
