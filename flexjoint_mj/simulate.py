@@ -39,6 +39,7 @@ from flexjoint_mj.cli import (
     sensors_from_args,
 )
 from flexjoint_mj.feedforward import FEEDFORWARD_MODES
+from flexjoint_mj.metrics import MetricSettings
 from flexjoint_mj.outputs import OutputTransaction
 from flexjoint_mj.simulation import PLANTS, RunResult, result_dict, simulate
 
@@ -126,7 +127,9 @@ def format_table(runs: Sequence[RunResult], header: str) -> str:
     point (they are step-response figures); "—" marks a value that does not exist
     (a run that does not settle, or diverged).
     """
-    # (row name, values of a run, whether the row is a step-response figure)
+    # (row name, values of a run, whether the row is a step-response figure); the
+    # reversal rows name their dead band, which differs from the acceptance's 0.5 V.
+    band = MetricSettings()
     rows = [
         ("MRSE (rad)", lambda m: [m.mrse], False),
         ("max |e| (rad)", lambda m: m.max_abs_error, False),
@@ -135,8 +138,10 @@ def format_table(runs: Sequence[RunResult], header: str) -> str:
         ("steady-state |e| (rad)", lambda m: m.steady_state_error, False),
         ("peak |u| (V)", lambda m: m.peak_voltage, False),
         ("RMS u (V)", lambda m: m.rms_voltage, False),
-        ("error-rate reversals", lambda m: m.oscillation, False),
-        ("voltage reversals", lambda m: m.voltage_sign_changes, False),
+        (f"error-rate reversals, ±{band.rate_dead_band:g} rad/s", lambda m: m.oscillation,
+         False),
+        (f"voltage reversals, ±{band.voltage_dead_band:g} V",
+         lambda m: m.voltage_sign_changes, False),
     ]
     columns = [f"{run.label} j{j}" for run in runs for j in (1, 2)]
     width = max(len(r[0]) for r in rows) + 2
