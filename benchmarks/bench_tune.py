@@ -3,9 +3,10 @@
 Runs ``python -m flexjoint_mj.tune`` as a user would, in a fresh process (import,
 loading the cached numba kernels, the swarm, the MuJoCo re-check, writing the files),
 for each controller asked for, and prints the wall time, the swarm's own time, the
-best cost and the tuning plant / per-step MuJoCo gap. The target is 60 s on the twin
-with the default (deployable) objective and the default (adaptive) integration; a
-tune on MuJoCo itself (``--plant mujoco``) has none and is reported. The kernels are
+best cost and the tuning plant / per-step MuJoCo gap. The target is 40 s on the twin
+with the default (deployable) objective and the default (adaptive) integration (the
+adaptive integration, when it replaced 0.5 ms RK4, was allowed 60 s); a tune on
+MuJoCo itself (``--plant mujoco``) has none and is reported. The kernels are
 compiled (or their cache loaded) once beforehand, outside the timing, as any run
 after the first finds them cached.
 
@@ -32,8 +33,7 @@ import sys
 import tempfile
 import time
 
-TARGET_S = {"twin": 60.0, "mujoco": None}  # s: paper-size swarm end to end, per plant (40 s was
-# the goal with 0.5 ms RK4, when the paper objective took 27 s; the adaptive integration set 60 s)
+TARGET_S = {"twin": 40.0, "mujoco": None}  # s: paper-size deployable swarm end to end, per plant
 
 
 def run_tune(kind: str, particles: int, iterations: int, seed: int, folder: pathlib.Path,

@@ -10,8 +10,13 @@ All are plain ``@njit(cache=True, error_model="numpy")`` functions without heap
 allocation, so other compiled code (the batched closed-loop twin) can call them
 in its inner loop. The numpy error model drops Python's zero-division checks: the
 parameters are validated where they are built, and the kernels guard their own
-denominators. Small private helpers are inlined into them (``inline="always"``);
-call overhead was a third of an evaluation. Arguments, in order:
+denominators. The helpers and the single-evaluation kernels are inlined into their
+callers (``inline="always"``, numba's IR inlining: the same operations, so the same
+numbers), the KM iteration apart (the swarm evaluates KM by the exact reducer, and
+inlining it would triple the compilation): each call between compiled functions
+passes and reference-counts its arrays, which inside the twin's loop cost about as
+much as the evaluation (a joint of the shipped set-point IT2: 340 ns per call
+before, 180 ns inlined). Arguments, in order:
 
 ``mf``
     float64 ``(12,)`` (type 1) or ``(18,)`` (type 2): one row in the contract's
@@ -86,6 +91,8 @@ _EIASC = METHOD_CODES["eiasc"]
 _EXACT = METHOD_CODES["exact"]
 _NIE_TAN = METHOD_CODES["nie-tan"]
 _TINY = FIRING_TINY
+# exp(log) of any log below this is below _TINY (by a factor e at least), so zero.
+_LOG_TINY = math.log(FIRING_TINY) - 1.0
 # Wu and Mendel (2009), EKM: first switch points at round(M/2.4) and round(M/1.7).
 _EKM_LEFT = 2.4
 _EKM_RIGHT = 1.7
@@ -118,7 +125,14 @@ def _clip(value, limit):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _relative(log):
-    """Firing relative to the strongest rule; subnormal values count as zero."""
+    """Firing relative to the strongest rule; subnormal values count as zero.
+
+    A log-firing below :data:`_LOG_TINY` would give zero anyway; it skips the
+    exponential, whose underflow path costs 2-6 times a normal one (narrow
+    membership functions put most rules there).
+    """
+    if log < _LOG_TINY:
+        return 0.0
     firing = math.exp(log)
     return firing if firing >= _TINY else 0.0
 
@@ -145,7 +159,7 @@ def _grades(mf, x1, x2, stride, width):
             _square(x2 - mf[half + 2 * stride], mf[half + 2 * stride + width]))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def t1_eval(mf, x1, x2, antecedents, consequents):
     """Type-1 TSK output at one input pair (see the module docstring)."""
     if x1 != x1 or x2 != x2:
@@ -348,7 +362,7 @@ def _nie_tan(work, rules):
     return num / den
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work):
     """Type-reduced interval ``(yl, yr)`` at one input pair (module docstring)."""
     left, right = _interval(mf, x1, x2, antecedents, consequents, method, work)
@@ -382,7 +396,7 @@ def _interval(mf, x1, x2, antecedents, consequents, method, work):
     return _exact(work, rules)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def it2_eval(mf, x1, x2, antecedents, consequents, method, work):
     """Crisp type-2 output ``(yl + yr) / 2`` (Nie-Tan's for method 4) at one input pair."""
     left, right = it2_interval_eval(mf, x1, x2, antecedents, consequents, method, work)
@@ -391,7 +405,7 @@ def it2_eval(mf, x1, x2, antecedents, consequents, method, work):
     return 0.5 * (left + right)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def joint_voltage(it2, mf, k1, k2, k0, voltage_limit, z1, z2, antecedents, consequents,
                   method, work):
     """One joint's saturated voltage for errors z1 (rad) and z2 (rad/s), eq. 31 and 23."""
