@@ -54,6 +54,27 @@ def test_it2_kernels_equal_numpy(method):
         np.testing.assert_allclose(right, yr, rtol=0, atol=1e-12)
 
 
+def test_relative_firing_skips_the_exponential_only_where_it_gives_zero():
+    # The kernels return zero without exp() below _LOG_TINY; the rule they replace (and
+    # the numpy path's) is exp() and zero below FIRING_TINY. Across the underflow band,
+    # at its edges and at the extremes the two must agree to the bit. The reference is
+    # libm's exp, the kernels' own (numpy's vectorised exp differs from it by an ulp in
+    # places, hence the scalar loop).
+    import math
+
+    from flexjoint_mj.fuzzy.inference import FIRING_TINY
+
+    logs = np.concatenate((np.linspace(-712.0, -705.0, 70_001), [-np.inf, -1e300, -745.2,
+                           -709.0, np.log(FIRING_TINY), np.nextafter(np.log(FIRING_TINY), 0.0),
+                           compiled._LOG_TINY, -1.0, 0.0]))
+    expected = np.array([math.exp(value) for value in logs])
+    expected *= expected >= FIRING_TINY
+    got = np.array([compiled._relative(value) for value in logs])
+    assert got.tobytes() == expected.tobytes()
+    assert (got[logs < compiled._LOG_TINY] == 0.0).all()
+    assert compiled._relative(np.nan) == 0.0  # as exp(NaN) >= tiny is False
+
+
 def test_t1_kernel_equals_numpy():
     rng = np.random.default_rng(1)
     vectors = random_t1_vectors(rng, 400)

@@ -12,6 +12,7 @@ import pytest
 from flexjoint_mj import simulate as simulate_cli
 from flexjoint_mj.controllers import save_controller
 from flexjoint_mj.fuzzy.presets import preset
+from flexjoint_mj.metrics import MetricSettings
 from flexjoint_mj.scenarios import get_scenario, scenario_names
 from flexjoint_mj.trajectory import load as load_trajectory
 
@@ -61,6 +62,12 @@ def test_json_has_the_contract_keys(tmp_path, capsys):
     assert record["samples"] == 1001 and record["duration"] == pytest.approx(1.0)
     assert len(record["max_abs_error"]) == 2 and len(record["peak_voltage"]) == 2
     assert "MRSE (rad)" in stdout
+    # The reversal row names its dead band (the acceptance's differs) and shows the
+    # metrics' count at that band.
+    row = next(line for line in stdout.splitlines() if line.startswith("voltage reversals"))
+    assert row.startswith(f"voltage reversals, ±{MetricSettings().voltage_dead_band:g} V")
+    counts = [float(cell) for cell in row.split("V", 1)[1].split()]
+    assert counts == record["metrics"]["voltage_sign_changes"]
     # Only the JSON was asked for: nothing else is written.
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.json"]
 
