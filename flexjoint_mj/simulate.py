@@ -129,7 +129,7 @@ def format_table(runs: Sequence[RunResult], header: str) -> str:
     """
     # (row name, values of a run, whether the row is a step-response figure); the
     # reversal rows name their dead band, which differs from the acceptance's 0.5 V.
-    band = MetricSettings()
+    thresholds = MetricSettings()
     rows = [
         ("MRSE (rad)", lambda m: [m.mrse], False),
         ("max |e| (rad)", lambda m: m.max_abs_error, False),
@@ -138,9 +138,9 @@ def format_table(runs: Sequence[RunResult], header: str) -> str:
         ("steady-state |e| (rad)", lambda m: m.steady_state_error, False),
         ("peak |u| (V)", lambda m: m.peak_voltage, False),
         ("RMS u (V)", lambda m: m.rms_voltage, False),
-        (f"error-rate reversals, ±{band.rate_dead_band:g} rad/s", lambda m: m.oscillation,
+        (f"error-rate reversals, ±{thresholds.rate_dead_band:g} rad/s", lambda m: m.oscillation,
          False),
-        (f"voltage reversals, ±{band.voltage_dead_band:g} V",
+        (f"voltage reversals, ±{thresholds.voltage_dead_band:g} V",
          lambda m: m.voltage_sign_changes, False),
     ]
     columns = [f"{run.label} j{j}" for run in runs for j in (1, 2)]

@@ -164,7 +164,7 @@ def tracking():
 
 # Known misses, measured (the closing figures of docs/deployable-control.md): tuned on
 # the nominal plant, the feed-forward believing it, every kind loses accuracy under
-# 20 % error (median 1.3-1.9e-2 rad against 6e-3).
+# 20 % error (median 7.2e-3 to 1.1e-2 rad against 6e-3).
 ACCURACY_MISSES: set[str] = set()
 SENSOR_MISSES: set[str] = set()
 DRAW_MISSES = {"t1", "it2", "pd"}
