@@ -148,6 +148,52 @@ def test_joint_voltage_saturates_and_scales():
         assert u == pytest.approx(expected, abs=1e-14)  # rounding of y (1e-12) times 0.01
 
 
+@pytest.mark.parametrize("it2", [True, False], ids=["it2", "t1"])
+def test_the_memo_gives_every_voltage_the_plain_kernel_gives_to_the_bit(it2):
+    # A run's errors: saturated stretches (large errors clip to the same inputs), exact
+    # repeats, zeros of both signs, NaN, and ordinary values, in a shuffled order.
+    rng = np.random.default_rng(8)
+    mf = (random_it2_vectors if it2 else random_t1_vectors)(rng, 1)[0]
+    base = [5.0, 6.0, -7.0, 0.0, -0.0, np.nan, 0.01, 0.3, -0.2, 1.0, -1.0, 2e-12]
+    z1 = rng.choice(base, 400)
+    z2 = rng.choice(base, 400)
+    z1[100:160], z2[100:160] = 9.0, -4.0  # a long saturated stretch: the memo's case
+    work, memo = compiled.work_buffer(9), np.zeros(compiled.MEMO_SIZE)
+    for method in (TYPE_REDUCERS if it2 else ("km",)):
+        code = compiled.method_code(method)
+        memo[:] = 0.0
+        plain = np.array([compiled.joint_voltage(it2, mf, 1.5, 0.8, 30.0, 40.0, a, b,
+                                                 ANTECEDENTS, CONSEQUENTS, code, work)
+                          for a, b in zip(z1, z2, strict=True)])
+        kept = np.array([compiled.joint_voltage_memo(it2, mf, 1.5, 0.8, 30.0, 40.0, a, b,
+                                                     ANTECEDENTS, CONSEQUENTS, code, work,
+                                                     memo)
+                         for a, b in zip(z1, z2, strict=True)])
+        assert kept.view(np.uint64).tolist() == plain.view(np.uint64).tolist()
+
+
+def test_the_memo_is_used_only_for_the_same_clipped_inputs():
+    # A memo planted with an output no input gives shows whether it was read.
+    mf = random_it2_vectors(np.random.default_rng(9), 1)[0]
+    work = compiled.work_buffer(9)
+
+    def voltage(z1, z2, memo):
+        return compiled.joint_voltage_memo(True, mf, 1.0, 1.0, 1.0, 40.0, z1, z2, ANTECEDENTS,
+                                           CONSEQUENTS, 0, work, memo)
+
+    planted = 7.25
+    assert voltage(3.0, -2.0, np.array([1.0, 1.0, -1.0, planted])) == planted  # both clip
+    fresh = voltage(3.0, -2.0, np.zeros(compiled.MEMO_SIZE))
+    assert fresh != planted
+    assert voltage(3.0, -2.0, np.array([0.0, 1.0, -1.0, planted])) == fresh  # flag unset
+    assert voltage(0.5, -2.0, np.array([1.0, 1.0, -1.0, planted])) != planted
+    assert voltage(-0.0, 0.0, np.array([1.0, 0.0, 0.0, planted])) != planted  # sign of zero
+    assert np.isnan(voltage(np.nan, 0.0, np.array([1.0, np.nan, 0.0, planted])))
+    memo = np.zeros(compiled.MEMO_SIZE)
+    voltage(0.2, 9.0, memo)
+    assert memo.tolist()[:3] == [1.0, 0.2, 1.0]  # the clipped inputs are what it keeps
+
+
 def test_controller_kernel_equals_the_batched_controller():
     rng = np.random.default_rng(7)
     for kind in ("t1", "it2"):

@@ -44,6 +44,9 @@ Kernels:
   consequents, method, work) -> u``: one joint controller, eq. 31 and 23,
   ``u = clip(k0 * y(clip(k1*z1), clip(k2*z2)), -limit, limit)`` in volts for
   ``z1`` in rad and ``z2`` in rad/s; ``it2`` is a bool.
+- ``joint_voltage_memo(..., work, memo) -> u``: the same, returning the last output
+  again where the clipped inputs repeat exactly (``memo``: ``MEMO_SIZE`` floats of
+  the caller's, zero at first; the twin's fuzzy laws keep it in their joint state).
 - ``controller_voltages(it2, params, scales, voltage_limit, q_ref, dq_ref, q, dq,
   antecedents, consequents, method, work, out)``: both joints, ``params`` ``(2, 12|18)``,
   ``scales`` ``(2, 3)`` = per joint ``(k1, k2, k0)``, the four state arrays ``(2,)``,
@@ -76,6 +79,8 @@ __all__ = [
     "it2_interval_eval",
     "it2_eval",
     "joint_voltage",
+    "joint_voltage_memo",
+    "MEMO_SIZE",
     "controller_voltages",
     "t1_eval_many",
     "it2_interval_eval_many",
@@ -96,6 +101,7 @@ _LOG_TINY = math.log(FIRING_TINY) - 1.0
 # Wu and Mendel (2009), EKM: first switch points at round(M/2.4) and round(M/1.7).
 _EKM_LEFT = 2.4
 _EKM_RIGHT = 1.7
+MEMO_SIZE = 4  # joint_voltage_memo's memo: flag, x1, x2, y
 
 
 def method_code(type_reduction: str) -> int:
@@ -406,16 +412,44 @@ def it2_eval(mf, x1, x2, antecedents, consequents, method, work):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _output(it2, mf, x1, x2, antecedents, consequents, method, work):
+    if it2:
+        return it2_eval(mf, x1, x2, antecedents, consequents, method, work)
+    return t1_eval(mf, x1, x2, antecedents, consequents)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def joint_voltage(it2, mf, k1, k2, k0, voltage_limit, z1, z2, antecedents, consequents,
                   method, work):
     """One joint's saturated voltage for errors z1 (rad) and z2 (rad/s), eq. 31 and 23."""
     x1 = _clip(k1 * z1, 1.0)
     x2 = _clip(k2 * z2, 1.0)
-    if it2:
-        y = it2_eval(mf, x1, x2, antecedents, consequents, method, work)
-    else:
-        y = t1_eval(mf, x1, x2, antecedents, consequents)
-    return _clip(k0 * y, voltage_limit)
+    return _clip(k0 * _output(it2, mf, x1, x2, antecedents, consequents, method, work),
+                 voltage_limit)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _same(a, b):
+    """True where a and b are the same float, the sign of a zero included (NaN never)."""
+    return a == b and (a != 0.0 or math.copysign(1.0, a) == math.copysign(1.0, b))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def joint_voltage_memo(it2, mf, k1, k2, k0, voltage_limit, z1, z2, antecedents, consequents,
+                       method, work, memo):
+    """:func:`joint_voltage`, reusing the last output where the clipped inputs repeat.
+
+    ``memo`` ``(MEMO_SIZE,)``, zeros before the first call: a flag (1 once set), the
+    last ``(x1, x2)`` and their output ``y``. Inputs clipped at +-1 repeat for as long
+    as an error stays large (an eighth to a fifth of a tuning's evaluations), and
+    the output of the same inputs is the same number: skipping it changes nothing.
+    """
+    x1 = _clip(k1 * z1, 1.0)
+    x2 = _clip(k2 * z2, 1.0)
+    if not (memo[0] == 1.0 and _same(x1, memo[1]) and _same(x2, memo[2])):
+        memo[3] = _output(it2, mf, x1, x2, antecedents, consequents, method, work)
+        memo[0], memo[1], memo[2] = 1.0, x1, x2
+    return _clip(k0 * memo[3], voltage_limit)
 
 
 @njit(cache=True, error_model="numpy")

@@ -91,25 +91,25 @@ def _fuzzy_numpy_law(output, size: int):
 
 
 def _t1_twin_law(*, rules: RuleBase) -> TwinLaw:
-    from flexjoint_mj.fuzzy.laws import t1_law
+    from flexjoint_mj.fuzzy.laws import STATE_SIZE, t1_law
 
     return TwinLaw(
         numpy=_fuzzy_numpy_law(lambda mf, x1, x2: t1_output(mf, x1, x2, rules),
                                vector_size("t1")),
         compiled=t1_law, ints=rules.antecedent_array, floats=rules.consequent_array,
-        work_shape=(3, len(rules)))
+        state_size=STATE_SIZE, work_shape=(3, len(rules)))
 
 
 def _it2_twin_law(*, type_reduction: str, rules: RuleBase) -> TwinLaw:
     from flexjoint_mj.fuzzy.compiled import method_code
-    from flexjoint_mj.fuzzy.laws import it2_law
+    from flexjoint_mj.fuzzy.laws import STATE_SIZE, it2_law
 
     return TwinLaw(
         numpy=_fuzzy_numpy_law(
             lambda mf, x1, x2: it2_output(mf, x1, x2, rules, type_reduction),
             vector_size("it2")),
         compiled=it2_law, mode=method_code(type_reduction), ints=rules.antecedent_array,
-        floats=rules.consequent_array, work_shape=(3, len(rules)))
+        floats=rules.consequent_array, state_size=STATE_SIZE, work_shape=(3, len(rules)))
 
 
 def _t1_options(*, rules: RuleBase) -> dict[str, Any]:
