@@ -567,3 +567,53 @@ def test_voltage_figures_of_compiled_and_numpy_back_ends_agree():
                                rtol=1e-9)
     np.testing.assert_allclose(compiled.cost, numpy_path.cost, rtol=SAME_LOOP_RTOL)
     assert np.all(compiled.cost > compiled.mrse)
+
+
+# -- the fuzzy laws' memo -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["it2", "t1"])
+def test_the_fuzzy_laws_memo_leaves_every_run_as_it_was_to_the_bit(kind, monkeypatch):
+    # The twin's fuzzy laws skip the inference where the clipped inputs repeat. Against
+    # laws that always infer (the plain kernel, no state), random controllers on the set
+    # point, where large errors clip the inputs for long stretches, end the same.
+    from numba import njit
+
+    from flexjoint_mj.fuzzy import compiled, laws
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.search_space import search_space
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    @njit
+    def plain_law(row, z1, z2, u_kind, limit, period_s, mode, ints, floats, state, work):
+        size = row.shape[0]
+        return compiled.joint_voltage(kind == "it2", row[:size - 3], row[size - 3],
+                                      row[size - 2], row[size - 1], limit, z1, z2, ints,
+                                      floats, mode, work)
+
+    space = search_space(kind)
+    vectors = space.decode(np.random.default_rng(12).uniform(space.lower, space.upper,
+                                                             (24, len(space.lower))))
+    scenario = get_scenario("setpoint")
+    settings = dict(variation_weight=0.01, record=True)
+    memo = simulate_batch(ControllerBatch(kind, vectors, feedforward="flatness"), scenario,
+                          **settings)
+    monkeypatch.setattr(laws, f"{kind}_law", plain_law)
+    monkeypatch.setattr(laws, "STATE_SIZE", 0)
+    plain = simulate_batch(ControllerBatch(kind, vectors, feedforward="flatness"), scenario,
+                           **settings)
+    for name in ("mrse", "cost", "evaluations", "total_variation", "reversals", "state",
+                 "controller_voltage"):
+        got, expected = getattr(memo, name), getattr(plain, name)
+        assert np.asarray(got).tobytes() == np.asarray(expected).tobytes(), name
+    # The memo was used: inputs repeating their predecessor exactly, as the law sees them.
+    _, q_ref, dq_ref = scenario.sampled_reference()
+    per_joint = vectors.shape[1] // 2
+    repeats = 0
+    for joint in range(2):
+        k1 = vectors[:, joint * per_joint + per_joint - 3, None]
+        k2 = vectors[:, joint * per_joint + per_joint - 2, None]
+        x1 = np.clip(k1 * (q_ref[None, :-1, joint] - memo.state[:, :-1, joint]), -1, 1)
+        x2 = np.clip(k2 * (dq_ref[None, :-1, joint] - memo.state[:, :-1, 4 + joint]), -1, 1)
+        repeats += np.sum((x1[:, 1:] == x1[:, :-1]) & (x2[:, 1:] == x2[:, :-1]))
+    assert repeats > 0.05 * 2 * x1.size
