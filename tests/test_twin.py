@@ -6,7 +6,9 @@ import pathlib
 
 import numpy as np
 import pytest
+from numba import njit
 
+from flexjoint_mj.fuzzy import compiled
 from flexjoint_mj.params import PAPER_PLANT, PER_JOINT_FIELDS, PlantParams
 from flexjoint_mj.twin import plant_kernels as pk
 
@@ -570,6 +572,21 @@ def test_voltage_figures_of_compiled_and_numpy_back_ends_agree():
 
 
 # -- the fuzzy laws' memo -----------------------------------------------------------------
+# Laws that always infer: the package's plain kernel, no state (compiled once, cached).
+
+
+@njit(cache=True)
+def _plain_it2_law(row, z1, z2, u_kind, limit, period_s, mode, ints, floats, state, work):
+    size = row.shape[0]
+    return compiled.joint_voltage(True, row[:size - 3], row[size - 3], row[size - 2],
+                                  row[size - 1], limit, z1, z2, ints, floats, mode, work)
+
+
+@njit(cache=True)
+def _plain_t1_law(row, z1, z2, u_kind, limit, period_s, mode, ints, floats, state, work):
+    size = row.shape[0]
+    return compiled.joint_voltage(False, row[:size - 3], row[size - 3], row[size - 2],
+                                  row[size - 1], limit, z1, z2, ints, floats, mode, work)
 
 
 @pytest.mark.parametrize("kind", ["it2", "t1"])
@@ -577,20 +594,12 @@ def test_the_fuzzy_laws_memo_leaves_every_run_as_it_was_to_the_bit(kind, monkeyp
     # The twin's fuzzy laws skip the inference where the clipped inputs repeat. Against
     # laws that always infer (the plain kernel, no state), random controllers on the set
     # point, where large errors clip the inputs for long stretches, end the same.
-    from numba import njit
-
-    from flexjoint_mj.fuzzy import compiled, laws
+    from flexjoint_mj.fuzzy import laws
     from flexjoint_mj.scenarios import get_scenario
     from flexjoint_mj.search_space import search_space
     from flexjoint_mj.twin import ControllerBatch, simulate_batch
 
-    @njit
-    def plain_law(row, z1, z2, u_kind, limit, period_s, mode, ints, floats, state, work):
-        size = row.shape[0]
-        return compiled.joint_voltage(kind == "it2", row[:size - 3], row[size - 3],
-                                      row[size - 2], row[size - 1], limit, z1, z2, ints,
-                                      floats, mode, work)
-
+    plain_law = _plain_it2_law if kind == "it2" else _plain_t1_law
     space = search_space(kind)
     vectors = space.decode(np.random.default_rng(12).uniform(space.lower, space.upper,
                                                              (24, len(space.lower))))
