@@ -25,6 +25,7 @@ import numpy as np
 
 from flexjoint_mj.dynamics import gravity_vector
 from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 
 __all__ = ["PDGains", "PDController", "gravity_voltage", "pd_voltages"]
@@ -96,6 +97,9 @@ class PDController:
     feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to this controller's voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`).
+    integral_gain : (float, float)
+        Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
+        after this law (:mod:`flexjoint_mj.integral`); default none, ``(0, 0)``.
     """
 
     joints: tuple[PDGains, PDGains]
@@ -103,6 +107,7 @@ class PDController:
     voltage_limit: float = PAPER_PLANT.voltage_limit
     model: PlantParams = PAPER_PLANT
     feedforward: str = "none"
+    integral_gain: tuple[float, float] = NO_INTEGRAL
 
     kind = "pd"
 
@@ -112,6 +117,7 @@ class PDController:
             raise ValueError("PDController needs joints=(PDGains, PDGains), one per joint")
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
+        object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
         if not (math.isfinite(self.voltage_limit) and self.voltage_limit > 0.0):
             raise ValueError(f"voltage_limit = {self.voltage_limit!r}: must be > 0")
         object.__setattr__(self, "_gains", np.array([[j.kp, j.kd] for j in joints]))

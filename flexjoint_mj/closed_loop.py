@@ -30,6 +30,7 @@ import math
 
 import numpy as np
 
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.protocols import Controller, Plant
 from flexjoint_mj.scenarios import Scenario
@@ -157,7 +158,10 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         If it has ``scaled_inputs(q_ref, dq_ref, q, dq) -> x`` of shape
         ``(..., 2, 2)``, the fuzzy inputs are recorded (computed after the run). If it
         has ``stepper(control_period_s)``, the run calls the fresh per-run controller
-        that returns instead (a kind whose law keeps state, an integrator say).
+        that returns instead (a kind whose law keeps state, an integrator say). If it
+        has a nonzero ``integral_gain`` (two gains, V/(rad·s)), the loop adds integral
+        action on the error after it (:mod:`flexjoint_mj.integral`), within its
+        ``voltage_limit``.
     scenario : Scenario
         Reference, initial angles, duration and control period.
     disturbance : Disturbance, optional
@@ -234,12 +238,22 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     added_rows = list(u_ff) if (added is not None or mode != "none") else None
     limit_sq = DIVERGENCE_NORM * DIVERGENCE_NORM
     stop_reason, stop_time = None, None
+    # Integral action after the law (flexjoint_mj.integral); none: the loop as before.
+    gains = np.array(check_integral_gain(getattr(controller, "integral_gain", NO_INTEGRAL)))
+    integrating = has_integral(gains)
+    integral, zero_row = np.zeros(2), np.zeros(2)
+    control_limit = float(getattr(controller, "voltage_limit", params.voltage_limit))
 
     for k in range(steps):
         y = push(x if reader is None else sensed[k])
         seen[k] = y
         u = law(q_rows[k], dq_rows[k], y[0:2], y[4:6])
         u_ctrl[k] = u
+        if integrating:
+            u_ctrl[k], integral = integral_step(
+                u_ctrl[k], integral, gains, q_rows[k] - y[0:2],
+                added_rows[k] if added_rows is not None else zero_row, period,
+                control_limit, params.voltage_limit)
         u = u_ctrl[k]
         # NaN fails every comparison, so one test catches NaN and infinities.
         if not u.dot(u) < math.inf:

@@ -28,6 +28,7 @@ from flexjoint_mj.fuzzy.membership import check_vector, show, vector_size
 from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.systems import IT2FLC, T1FLC
 from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS, check_type_reduction
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.params import PAPER_PLANT
 
 __all__ = ["JointController", "FuzzyController", "SCALING_NAMES", "FLC_CLASSES"]
@@ -197,6 +198,10 @@ class FuzzyController:
     feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to this controller's voltage wherever it runs
         (keyword; :mod:`flexjoint_mj.feedforward`). Default ``"none"``, the paper's.
+    integral_gain : (float, float)
+        Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
+        after this law (keyword; :mod:`flexjoint_mj.integral`). Default ``(0, 0)``,
+        none, the paper's.
 
     Notes
     -----
@@ -208,6 +213,7 @@ class FuzzyController:
     joints: tuple[JointController, JointController]
     voltage_limit: float = dataclasses.field(default=PAPER_PLANT.voltage_limit, kw_only=True)
     feedforward: str = dataclasses.field(default="none", kw_only=True)
+    integral_gain: tuple[float, float] = dataclasses.field(default=NO_INTEGRAL, kw_only=True)
     _params: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _scales: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _method: int = dataclasses.field(init=False, repr=False, compare=False)
@@ -244,6 +250,7 @@ class FuzzyController:
         object.__setattr__(self, "voltage_limit",
                            _voltage_limit(self.voltage_limit, "FuzzyController.voltage_limit"))
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
+        object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
         params = np.stack([j.flc.to_vector() for j in joints])
         scales = np.array([[j.k1, j.k2, j.k0] for j in joints])
         for array in (params, scales):

@@ -4,14 +4,15 @@ A parameter file is ``{"controller": KIND, ...}``; what follows the kind is the
 kind's business (its record's ``from_dict``). Fuzzy controllers write
 ``{"controller": "t1" | "it2", "joints": [{"mf": [...], "k1": .., "k2": .., "k0": ..},
 {...}]}``, the PD baseline ``{"controller": "pd", "gravity_compensation": false,
-"joints": [{"kp": .., "kd": ..}, {...}]}``. Two top-level keys belong to every kind
+"joints": [{"kp": .., "kd": ..}, {...}]}``. Some top-level keys belong to every kind
 and are handled here, so no kind's parser sees them: ``"feedforward"`` (``"none"``, the
 default, or ``"flatness"``: the controller adds the reference feed-forward wherever
 it runs) with ``"feedforward_start"`` (``"reference"``, the default, or ``"planned"``:
 the feed-forward starts with a planned start from the scenario's initial state, the
-``"flatness+start"`` mode), and ``"meta"``, the file's provenance (command, seed,
-version). The formats
-are described in ``docs/file-formats.md``.
+``"flatness+start"`` mode), ``"integral_gain"`` (two numbers >= 0, V/(rad·s), joint
+1's and joint 2's integral action on the error, :mod:`flexjoint_mj.integral`; absent,
+the default, is none), and ``"meta"``, the file's provenance (command, seed, version).
+The formats are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
 message starts with the path and names the JSON location, for instance
@@ -30,11 +31,12 @@ from typing import Any
 
 from flexjoint_mj.atomic import atomic_write_bytes
 from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
 
 __all__ = ["ParameterFileError", "controller_from_dict", "controller_to_dict",
            "load_controller", "save_controller", "file_data", "with_feedforward",
-           "feedforward_keys", "FILE_KEYS", "FEEDFORWARD_STARTS"]
+           "feedforward_keys", "with_integral", "FILE_KEYS", "FEEDFORWARD_STARTS"]
 
 
 class ParameterFileError(ValueError):
@@ -84,15 +86,18 @@ def controller_from_dict(data: Any) -> Any:
     body = {key: value for key, value in data.items() if key not in FILE_KEYS}
     try:
         mode = _file_feedforward(data)
+        gains = (check_integral_gain(data["integral_gain"]) if "integral_gain" in data
+                 else NO_INTEGRAL)
         controller = kind.from_dict(body)
-        return with_feedforward(controller, mode) if mode != "none" else controller
+        controller = with_feedforward(controller, mode) if mode != "none" else controller
+        return with_integral(controller, gains) if has_integral(gains) else controller
     except ParameterFileError:
         raise
     except ValueError as error:
         raise ParameterFileError(str(error)) from None
 
 
-FILE_KEYS = ("meta", "feedforward", "feedforward_start")
+FILE_KEYS = ("meta", "feedforward", "feedforward_start", "integral_gain")
 """The top-level keys every kind's file may carry, which no kind's parser sees."""
 
 FEEDFORWARD_STARTS = ("reference", "planned")
@@ -161,8 +166,36 @@ def with_feedforward(controller: Any, mode: str) -> Any:
     return dataclasses.replace(controller, feedforward=mode)
 
 
+def with_integral(controller: Any, gains: Any) -> Any:
+    """Return ``controller`` with the integral gains ``gains``, V/(rad·s).
+
+    Parameters
+    ----------
+    controller : controller
+        A controller whose class is a dataclass with an ``integral_gain`` field (every
+        built-in kind's and :func:`~flexjoint_mj.kinds.joint_law_kind`'s).
+    gains : sequence of two floats
+        Joint 1's and joint 2's gain, >= 0 (:mod:`flexjoint_mj.integral`).
+
+    Raises
+    ------
+    ValueError
+        On gains that are not two finite numbers >= 0, or a controller that carries no
+        integral gain.
+    """
+    gains = check_integral_gain(gains)
+    if getattr(controller, "integral_gain", None) == gains:
+        return controller
+    fields = ({f.name for f in dataclasses.fields(controller)}
+              if dataclasses.is_dataclass(controller) else set())
+    if "integral_gain" not in fields:
+        raise ValueError(f"{type(controller).__name__} controllers carry no integral_gain "
+                         "setting: give the kind's controller class an 'integral_gain' field")
+    return dataclasses.replace(controller, integral_gain=gains)
+
+
 def controller_to_dict(controller: Any) -> dict[str, Any]:
-    """Return a controller's parameter-file form, its feed-forward included.
+    """Return a controller's parameter-file form, its feed-forward and integral included.
 
     Raises
     ------
@@ -176,6 +209,9 @@ def controller_to_dict(controller: Any) -> dict[str, Any]:
         )
     data = dict(to_dict())
     data.update(feedforward_keys(getattr(controller, "feedforward", "none")))
+    gains = getattr(controller, "integral_gain", NO_INTEGRAL)
+    if has_integral(gains):
+        data["integral_gain"] = list(check_integral_gain(gains))
     return data
 
 

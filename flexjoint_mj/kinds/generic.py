@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.kinds.base import ControllerKind, TwinLaw
 from flexjoint_mj.params import PAPER_PLANT
 from flexjoint_mj.search_space import Coordinate, ParameterBox
@@ -257,6 +258,10 @@ class JointLawController:
     feedforward : {"none", "flatness", "flatness+start"}
         Reference feed-forward added to its voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`); the parameter file carries it.
+    integral_gain : (float, float)
+        Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
+        after this law (:mod:`flexjoint_mj.integral`); default none, ``(0, 0)``; the
+        parameter file carries it.
 
     Raises
     ------
@@ -269,6 +274,7 @@ class JointLawController:
     values: Any
     voltage_limit: float = DEFAULT_VOLTAGE_LIMIT_V
     feedforward: str = "none"
+    integral_gain: tuple[float, float] = NO_INTEGRAL
     _law: Any = dataclasses.field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -296,6 +302,7 @@ class JointLawController:
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "voltage_limit", limit)
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
+        object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
         object.__setattr__(self, "_law", law)
 
     def __eq__(self, other: Any) -> bool:
@@ -303,6 +310,7 @@ class JointLawController:
             return NotImplemented
         return (self.kind == other.kind and self.voltage_limit == other.voltage_limit
                 and self.feedforward == other.feedforward
+                and self.integral_gain == other.integral_gain
                 and np.array_equal(self.values, other.values))
 
     __hash__ = None  # equal controllers hold equal arrays, which do not hash
@@ -310,7 +318,7 @@ class JointLawController:
     def __reduce__(self):
         # By the kind's name: a pickled controller is rebuilt from the registry.
         return (JointLawController, (self.kind, self.values, self.voltage_limit,
-                                     self.feedforward))
+                                     self.feedforward, self.integral_gain))
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

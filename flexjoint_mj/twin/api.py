@@ -343,7 +343,8 @@ def _run_compiled(problem: Problem, record: bool, sum_caps: np.ndarray
     # The kernel's signature takes writable arrays (numba types read-only ones apart);
     # the problem's are read-only, so the kernel gets copies.
     inputs = (np.array(a) for a in (
-        law.ints, law.floats, problem.controllers.joint_rows(), problem.plant_rows,
+        law.ints, law.floats, problem.controllers.joint_rows(),
+        problem.controllers.integral_rows(), problem.plant_rows,
         problem.x0, problem.q_ref, problem.dq_ref, problem.added_v, problem.kind_input_v,
         problem.noise_rad if sensing else np.zeros((0, 4))))
     advance, handles, models, plant_work, keep = _plant_advance(problem)

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL
 from flexjoint_mj.kinds.registry import KindError, get_kind
 from flexjoint_mj.params import PAPER_PLANT
 
@@ -37,6 +38,10 @@ class ControllerBatch:
         The controllers' own saturation, V (default the paper's 40 V, section 7).
     feedforward : {"none", "flatness", "flatness+start"}
         The reference feed-forward the controllers add (:mod:`flexjoint_mj.feedforward`).
+    integral_gain : array_like, shape ``(2,)`` or ``(..., 2)``, optional
+        The integral gains of both joints, V/(rad·s) (:mod:`flexjoint_mj.integral`), for
+        all controllers or one pair per controller (the vectors' leading shape); default
+        none (zeros). Stored as ``integral_gains``, one pair per controller.
     **options
         The kind's options (``type_reduction="exact"`` for IT2,
         ``gravity_compensation=True`` for PD, ...); the kind's defaults otherwise.
@@ -49,11 +54,12 @@ class ControllerBatch:
         a vector the kind refuses (the message names the controller and the value).
     """
 
-    __slots__ = ("kind", "vectors", "voltage_limit", "feedforward", "options", "spec", "_law")
+    __slots__ = ("kind", "vectors", "voltage_limit", "feedforward", "integral_gains",
+                 "options", "spec", "_law")
 
     def __init__(self, kind: str, vectors: Any, *,
                  voltage_limit: float = PAPER_PLANT.voltage_limit, feedforward: str = "none",
-                 **options: Any) -> None:
+                 integral_gain: Any = None, **options: Any) -> None:
         try:
             spec = get_kind(kind)
         except KindError as error:
@@ -79,9 +85,10 @@ class ControllerBatch:
         spec.check_vectors(rows)
         array.setflags(write=False)
         feedforward = check_feedforward(feedforward)
+        gains = _integral_gains(integral_gain, array.shape[:-1])
         for name, value in (("kind", spec.name), ("vectors", array), ("voltage_limit", limit),
-                            ("feedforward", feedforward), ("options", values), ("spec", spec),
-                            ("_law", None)):
+                            ("feedforward", feedforward), ("integral_gains", gains),
+                            ("options", values), ("spec", spec), ("_law", None)):
             object.__setattr__(self, name, value)
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -98,7 +105,7 @@ class ControllerBatch:
         # Rebuilt through the constructor (validation included) when pickled, e.g. to
         # send a batch to another process.
         return (_rebuild, (self.kind, self.vectors, self.voltage_limit, self.feedforward,
-                           dict(self.options)))
+                           dict(self.options), self.integral_gains))
 
     def __repr__(self) -> str:
         return f"ControllerBatch({self.kind!r}, shape={self.shape}, options={dict(self.options)})"
@@ -130,6 +137,10 @@ class ControllerBatch:
     def joint_rows(self) -> np.ndarray:
         """Return the vectors as a C-contiguous ``(B, 2, dims / 2)`` array of joint blocks."""
         return np.ascontiguousarray(self.vectors.reshape(self.size, 2, self.per_joint))
+
+    def integral_rows(self) -> np.ndarray:
+        """Return the integral gains as a C-contiguous ``(B, 2)`` matrix, V/(rad·s)."""
+        return np.ascontiguousarray(self.integral_gains.reshape(self.size, 2))
 
     def law(self):
         """Return the kind's :class:`~flexjoint_mj.kinds.TwinLaw` for this batch's options."""
@@ -179,11 +190,34 @@ class ControllerBatch:
                              "reducer, gravity compensation, ...), voltage limit and "
                              "feed-forward")
         vectors = np.stack([np.asarray(c.to_vector(), dtype=float) for c in controllers])
-        merged = {**options, "voltage_limit": limit, "feedforward": feedforward, **settings}
+        gains = np.array([getattr(c, "integral_gain", NO_INTEGRAL) for c in controllers],
+                         dtype=float)
+        merged = {**options, "voltage_limit": limit, "feedforward": feedforward,
+                  "integral_gain": gains, **settings}
         return cls(kinds.pop(), vectors, **merged)
 
 
+def _integral_gains(value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """The batch's integral gains ``shape + (2,)``, read-only, from one pair or one each."""
+    if value is None:
+        gains = np.zeros(shape + (2,))
+    else:
+        try:
+            gains = np.array(np.broadcast_to(np.asarray(value, dtype=float), shape + (2,)))
+        except (TypeError, ValueError):
+            raise ValueError(f"integral_gain has shape {np.shape(value)}: give one pair "
+                             f"(2,) or one per controller {shape + (2,)}, V/(rad·s)") from None
+        bad = ~(np.isfinite(gains) & (gains >= 0.0))
+        if np.any(bad):
+            index = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise ValueError(f"integral_gain{list(index)} = {float(gains[index])!r}: must be "
+                             "finite and >= 0 V/(rad·s)")
+    gains.setflags(write=False)
+    return gains
+
+
 def _rebuild(kind: str, vectors: np.ndarray, voltage_limit: float, feedforward: str,
-             options: dict[str, Any]) -> ControllerBatch:
+             options: dict[str, Any], integral_gains: np.ndarray | None = None
+             ) -> ControllerBatch:
     return ControllerBatch(kind, vectors, voltage_limit=voltage_limit, feedforward=feedforward,
-                           **options)
+                           integral_gain=integral_gains, **options)

@@ -14,7 +14,8 @@ One run follows :func:`flexjoint_mj.closed_loop.run` step by step. With
    backward difference of the quantised link angle (``Q_-1 = Q_0``, from 0); ideal
    sensors skip all of it and put the true state in, as before;
 3. the controller maps reference and delayed measurement to ``u_ctrl``, limited to
-   ± the controller's voltage limit;
+   ± the controller's voltage limit; a joint with an integral gain adds its integral
+   of the error first (:mod:`flexjoint_mj.integral`, operation for operation);
 4. the reference feed-forward ``u_ff(t_k)`` and the disturbance ``d(t_k)`` are added
    and the plant clips the sum to its own ± voltage limit:
    ``u = clip(u_ctrl + u_ff + d)`` (a clip is counted);
@@ -103,6 +104,22 @@ F_FAILED_AT, F_CAPPED_AT, N_FLAGS = 0, 1, 2
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _with_integral(u0, integral, gain, error, added, period, control_limit, plant_limit):
+    """One joint's integral action: ``(u, integral)`` after the law's ``u0``.
+
+    :func:`flexjoint_mj.integral.integral_step`'s arithmetic, operation for operation.
+    """
+    wanted = u0 + integral
+    u = _saturate(wanted, control_limit)
+    total = u + added
+    high = wanted > control_limit or total > plant_limit
+    low = wanted < -control_limit or total < -plant_limit
+    if not ((high and error > 0.0) or (low and error < 0.0)):
+        integral = integral + period * gain * error
+    return u, integral
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _decided(value, band, previous):
     """The sign of a voltage with a dead band: +1 above it, -1 below, else the previous."""
     if value > band:
@@ -124,8 +141,8 @@ def _finish(out, b, mrse, cost, tv1, tv2, reversals1, reversals2, clipped, memor
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _run_one(b, thread, law, advance, mode, ints, floats, controllers, plant, x0, q_ref,
-             dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps,
+def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, plant, x0,
+             q_ref, dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps,
              record, out, flags, rec_state, rec_voltage, rec_control, rec_sensed):
     steps = q_ref.shape[0] - 1
     delay_steps = counts[C_DELAY]
@@ -168,6 +185,8 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, plant, x0
     last1, last2 = 0.0, 0.0
     row1 = controllers[b, 0]
     row2 = controllers[b, 1]
+    gain1, gain2 = gains[b, 0], gains[b, 1]
+    integral1, integral2 = 0.0, 0.0  # the integral action's voltages, V
     for k in range(steps + 1):
         e1 = q_ref[k, 0] - memory[0]
         e2 = q_ref[k, 1] - memory[1]
@@ -218,10 +237,18 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, plant, x0
             line[slot, 0], line[slot, 1] = memory[0], memory[1]
             line[slot, 2], line[slot, 3] = memory[4], memory[5]
         seen = (k + 1) % (delay_steps + 1)
-        u1 = law(row1, q_ref[k, 0] - line[seen, 0], dq_ref[k, 0] - line[seen, 2],
+        error1 = q_ref[k, 0] - line[seen, 0]
+        error2 = q_ref[k, 1] - line[seen, 1]
+        u1 = law(row1, error1, dq_ref[k, 0] - line[seen, 2],
                  u_kind[k, 0], control_limit, period, mode, ints, floats, state1, work)
-        u2 = law(row2, q_ref[k, 1] - line[seen, 1], dq_ref[k, 1] - line[seen, 3],
+        u2 = law(row2, error2, dq_ref[k, 1] - line[seen, 3],
                  u_kind[k, 1], control_limit, period, mode, ints, floats, state2, work)
+        if gain1 != 0.0:
+            u1, integral1 = _with_integral(u1, integral1, gain1, error1, added[k, 0], period,
+                                           control_limit, plant_limit)
+        if gain2 != 0.0:
+            u2, integral2 = _with_integral(u2, integral2, gain2, error2, added[k, 1], period,
+                                           control_limit, plant_limit)
         # Feed-forward plus disturbance join the controller's voltage before the plant's
         # own limit (summed before the loop, as closed_loop.run sums them).
         w1 = u1 + added[k, 0]
@@ -277,7 +304,7 @@ _I2 = types.int64[:, ::1]
 _P3 = types.intp[:, :, ::1]
 SIMULATE_RUNS_SIGNATURE = types.void(
     LAW_TYPE, ADVANCE_TYPE, types.int64, _I2, _F2,  # law, advance, mode, ints, floats
-    _F3, _F2, _F2,  # controllers, plant, x0
+    _F3, _F2, _F2, _F2,  # controllers, gains, plant, x0
     _F2, _F2, _F2, _F2, _F2,  # q_ref, dq_ref, added, u_kind, noise
     _P3, _I1,  # handles, models
     _I1, _F1, _F1, types.boolean,  # counts, settings, sum_caps, record
@@ -289,8 +316,8 @@ dispatcher type)."""
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def simulate_runs(law, advance, mode, ints, floats, controllers, plant, x0, q_ref, dq_ref,
-                  added, u_kind, noise, handles, models, counts, settings, sum_caps, record,
+def simulate_runs(law, advance, mode, ints, floats, controllers, gains, plant, x0, q_ref,
+                  dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps, record,
                   out, flags, rec_state, rec_voltage, rec_control, rec_sensed):
     """Run the B closed loops, writing their figures, failure steps and (optionally) series.
 
@@ -306,6 +333,8 @@ def simulate_runs(law, advance, mode, ints, floats, controllers, plant, x0, q_re
         The law's constants (the fuzzy rule base).
     controllers : float64[B, 2, P]
         Per run, both joints' parameter blocks (contract vector layout).
+    gains : float64[B, 2]
+        Per run, both joints' integral gains, V/(rad·s) (0: no integral action).
     plant : float64[B, N_PARAMS]
         Per run, the plant row of :func:`~flexjoint_mj.twin.plant_kernels.pack_params`.
     x0 : float64[B, 10]
@@ -360,7 +389,7 @@ def simulate_runs(law, advance, mode, ints, floats, controllers, plant, x0, q_re
     """
     for b in prange(controllers.shape[0]):
         _run_one(b, numba.get_thread_id(), law, advance, mode, ints, floats, controllers,
-                 plant, x0, q_ref, dq_ref, added, u_kind, noise, handles, models, counts,
+                 gains, plant, x0, q_ref, dq_ref, added, u_kind, noise, handles, models, counts,
                  settings, sum_caps, record, out, flags, rec_state, rec_voltage, rec_control,
                  rec_sensed)
 

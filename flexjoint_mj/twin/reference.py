@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from flexjoint_mj.dynamics import rk4_step
+from flexjoint_mj.integral import has_integral, integral_step
 from flexjoint_mj.integration import IntegrationCounts, advance_period
 from flexjoint_mj.metrics import mrse as mean_root_squared_error
 from flexjoint_mj.metrics import sign_changes, total_variation
@@ -60,6 +61,9 @@ def run_reference(problem: Problem) -> dict[str, np.ndarray]:
     rows = problem.controllers.joint_rows()
     law_state = np.zeros((runs, 2, problem.law.state_size))
     plant_limit = np.array([p.voltage_limit for p in problem.plants])[:, None]
+    gains = problem.controllers.integral_rows()
+    integrating = has_integral(gains)
+    integral = np.zeros((runs, 2))  # the integral action's voltages (flexjoint_mj.integral)
     # Runs that share a plant are integrated together, one rk4_step call per plant.
     groups: dict[int, list[int]] = {}
     for index, plant in enumerate(problem.plants):
@@ -95,6 +99,10 @@ def run_reference(problem: Problem) -> dict[str, np.ndarray]:
         for k in range(steps):
             seen = line.push(x if reader is None else reading)
             u = _controller_voltage(problem, rows, k, seen, law_state)
+            if integrating:
+                u, integral = integral_step(u, integral, gains, problem.q_ref[k] - seen[:, 0:2],
+                                            problem.added_v[k], period,
+                                            problem.controllers.voltage_limit, plant_limit)
             wanted = u + problem.added_v[k]
             v = np.clip(wanted, -plant_limit, plant_limit)
             clipped += np.any(v != wanted, axis=-1) & (failed_at < 0)
