@@ -58,6 +58,23 @@ planned feed-forward alone tracks to 7e-4 rad, so the swarm turns the feedback o
 2.5-3.5e-2), while the unplanned start from rest is a 3-5e-2 rad disturbance the
 gains have to reject.
 
+On ``tracking`` each candidate (seed and feed-forward) is also scored with integral
+action on the error added (:data:`INTEGRAL_GAINS`, every pair of joint gains from the
+list, :mod:`flexjoint_mj.integral`): the feed-forward comes from the nominal model, so
+an error in the winding resistance, the torque constant or a mass leaves a steady
+offset that feedback on the error and its rate alone only shrinks. The swarm does not
+tune the integral gains; each candidate is scored with each pair by the same
+selection cost, within the same voltage budget and keeping a deployable tracking
+controller's accuracy on the nominal plant (``accurate``: MRSE, the largest error after
+the start and from the holding start over the whole run,
+:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`, on the twin; the
+draws' figure of the acceptance is not looked at), and the lowest ships (``integral``
+in ``meta.shipped``: the pairs, their selection costs and verdicts, seed by seed). The
+accuracy test is there because the draws' mean pays for robustness with nominal
+accuracy: without it the T1 and PD picked gains of 100 and 300 V/(rad·s) whose largest
+error after the start is 9.1e-3 and 5.2e-3 rad.
+With the planned start there is no start-up sag for an integral to wind up on.
+
 A seed's tuning is reused only if it was made by the same flags (kept beside it as
 ``<kind>-seed<N>.command.json``); otherwise its files are removed and it runs again.
 """
@@ -65,6 +82,7 @@ A seed's tuning is reused only if it was made by the same flags (kept beside it 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import shlex
@@ -87,6 +105,9 @@ the one they were tuned with); the lowest cost over seeds and these ships."""
 SELECTION_DRAWS = 4
 """Plant draws (±20 %, their mean, as ``tune --plants 4 --robust mean``) added to each
 tuning's objective to choose which seed (and feed-forward) ships."""
+INTEGRAL_GAINS = {"tracking": (0.0, 10.0, 30.0, 100.0, 300.0)}
+"""Per scenario, the integral gains (V/(rad·s)) of which every pair (joint 1, joint 2) is
+scored with each candidate when shipped (default: none)."""
 BUDGETED = ("tracking",)
 """Scenarios whose candidates must keep the voltage budget of a deployable tracking
 controller (:func:`_within_budget`) to be chosen."""
@@ -119,11 +140,13 @@ def _tune(scenario: str, kind: str, seed: int, work: pathlib.Path) -> dict:
 
 
 def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
-              draws: int = 0) -> tuple[dict[str, list[float]], dict]:
+              draws: int = 0, integrals: tuple = ((0.0, 0.0),)
+              ) -> tuple[dict[str, list], dict]:
     """Each seed's cost, with each feed-forward of ``modes``, under its tuning's objective
     (``objectives``, as recorded) with ``draws`` plant draws added (their mean); and that
-    objective's record."""
-    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
+    objective's record. With several ``integrals`` (pairs of integral gains) each seed's
+    entry is the list of its costs with each pair, else its cost without integral."""
+    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
     from flexjoint_mj.objectives import Objective
     from flexjoint_mj.scenarios import get_scenario
     from flexjoint_mj.sensors import SensorSettings
@@ -144,13 +167,14 @@ def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
         scenario = get_scenario(settings["scenario"])
         controller = controller_from_dict(data)
         for mode in modes:
-            terms = objective_terms(with_feedforward(controller, mode), scenario,
-                                    objective=goal, sensors=sensors)
-            costs[mode].append(terms["cost"])
+            values = [objective_terms(with_integral(with_feedforward(controller, mode), gains),
+                                      scenario, objective=goal, sensors=sensors)["cost"]
+                      for gains in integrals]
+            costs[mode].append(values if len(integrals) > 1 else values[0])
     return costs, goal.to_dict()
 
 
-def _within_budget(data: dict, mode: str) -> bool:
+def _within_budget(data: dict, mode: str, gains: tuple = (0.0, 0.0)) -> bool:
     """Whether a candidate keeps the voltage budget on the nominal plant (twin).
 
     The limits a deployable tracking controller's voltages must keep, ideal and through
@@ -164,13 +188,13 @@ def _within_budget(data: dict, mode: str) -> bool:
         TRACKING_TARGETS,
         loop_figures,
     )
-    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
+    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
     from flexjoint_mj.params import PAPER_PLANT
     from flexjoint_mj.scenarios import get_scenario
     from flexjoint_mj.sensors import REALISTIC
     from flexjoint_mj.twin import ControllerBatch, simulate_batch
 
-    controller = with_feedforward(controller_from_dict(data), mode)
+    controller = with_integral(with_feedforward(controller_from_dict(data), mode), gains)
     scenario = get_scenario(data["meta"]["settings"]["scenario"])
     batch = ControllerBatch.from_controllers([controller])
     ideal, sensed = (
@@ -185,6 +209,55 @@ def _within_budget(data: dict, mode: str) -> bool:
             and max(sensed["reversals_per_motor"]) <= SENSOR_TARGETS["reversals_per_motor"]
             and max(sensed["total_variation_v_per_motor"])
             <= SENSOR_TARGETS["total_variation_v_per_motor"])
+
+
+def _with_integral(files: list[dict], objectives: list[dict], modes: tuple[str, ...],
+                   values: tuple[float, ...], candidates: list[tuple[int, str]]
+                   ) -> tuple[dict, int, str, tuple[float, float]]:
+    """Score every candidate (seed, feed-forward) with every pair of integral gains.
+
+    Returns the record for ``meta.shipped.integral`` and the winner: seed, feed-forward
+    and gains, the lowest selection cost among the pairs within the voltage budget
+    (all pairs when none is).
+    """
+    pairs = [(a, b) for a in values for b in values]
+    selection, _ = _rescored(files, objectives, modes, SELECTION_DRAWS, tuple(pairs))
+    seeds = range(len(files))
+    budget = {m: [[_within_budget(files[s], m, pair) for pair in pairs] for s in seeds]
+              for m in modes}
+    accurate = {m: [[_accurate(files[s], m, pair) for pair in pairs] for s in seeds]
+                for m in modes}
+    options = [(s, m, i) for s, m in candidates for i in range(len(pairs))]
+    kept = [(s, m, i) for s, m, i in options
+            if budget[m][s][i] and accurate[m][s][i]] or options
+    seed, mode, index = min(kept, key=lambda c: selection[c[1]][c[0]][c[2]])
+    record = {"gains_tried": [list(pair) for pair in pairs], "selection_costs": selection,
+              "within_budget": budget, "accurate": accurate,
+              "chosen_gain": list(pairs[index])}
+    return record, seed, mode, pairs[index]
+
+
+def _accurate(data: dict, mode: str, gains: tuple) -> bool:
+    """Whether a candidate keeps a deployable tracking controller's accuracy on the nominal
+    plant (twin, ideal sensors): its MRSE, its largest error after the start, and from the
+    holding start over the whole run (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`)."""
+    from flexjoint_mj.acceptance import REVERSAL_BAND_V, TRACKING_TARGETS, loop_figures
+    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
+    from flexjoint_mj.params import PAPER_PLANT
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    controller = with_integral(with_feedforward(controller_from_dict(data), mode), gains)
+    scenario = get_scenario(data["meta"]["settings"]["scenario"])
+    batch = ControllerBatch.from_controllers([controller])
+    figures, holding = (
+        loop_figures(simulate_batch(batch, case, record=True, reversal_band_v=REVERSAL_BAND_V,
+                                    feedforward_model=PAPER_PLANT), 0)
+        for case in (scenario, dataclasses.replace(scenario, start="holding")))
+    bound = TRACKING_TARGETS["max_error_after_settle_rad"]
+    return (figures["mrse_rad"] <= TRACKING_TARGETS["mrse_rad"]
+            and figures["max_error_after_settle_rad"] <= bound
+            and holding["max_error_rad"] <= bound)
 
 
 def _from_study(kind: str, folder: pathlib.Path) -> tuple[list[float], list[dict]]:
@@ -240,15 +313,24 @@ def main() -> int:
                 kept = [(s, m) for s, m in candidates if budget[m][s]]
                 candidates = kept or candidates  # none keeps it: the best of all, flagged
             best, mode = min(candidates, key=lambda pair: selection[pair[1]][pair[0]])
+            gains, integral = (0.0, 0.0), None
+            if scenario in INTEGRAL_GAINS:
+                integral, best, mode, gains = _with_integral(
+                    files, objectives, modes, INTEGRAL_GAINS[scenario],
+                    [(s, m) for m in modes for s in range(len(costs))])
             tuned = files[best]
-            tuned.pop("feedforward", None)
-            tuned.pop("feedforward_start", None)
+            for key in ("feedforward", "feedforward_start", "integral_gain"):
+                tuned.pop(key, None)
             tuned.update(feedforward_keys(mode))
+            if any(gains):
+                tuned["integral_gain"] = list(gains)
             tuned["meta"]["shipped"] = {
                 "recipe": command, "seeds": list(range(len(costs))), "best_costs": costs,
                 "feedforward_costs": scored, "selection_objective": goal,
                 "selection_costs": selection, "within_budget": budget, "feedforward": mode,
                 "chosen_seed": best, "made_by": "python scripts/ship_tunings.py"}
+            if integral is not None:
+                tuned["meta"]["shipped"]["integral"] = integral
             target = TUNED / scenario / f"{kind}.json"
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(tuned, indent=1) + "\n", encoding="utf-8")

@@ -14,7 +14,8 @@ from flexjoint_mj.acceptance import (
     sine_figures,
 )
 from flexjoint_mj.controllers import TUNED_DIR, shipped_controller
-from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL
+from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, deployable_objective
 from flexjoint_mj.scenarios import get_scenario
 from flexjoint_mj.tuning import objective_terms
@@ -43,14 +44,29 @@ def test_a_shipped_file_is_the_best_of_its_seeds_at_the_papers_swarm(path):
     # feed-forward's scores are the swarms' own best costs.
     scored, selection = shipped["feedforward_costs"], shipped["selection_costs"]
     assert list(selection) == list(scored)
-    table = np.array([selection[mode] for mode in selection])  # (modes, seeds)
-    budget = shipped["within_budget"]
-    if budget is not None and any(any(row) for row in budget.values()):
-        table = np.where(np.array([budget[mode] for mode in selection]), table, np.inf)
-    mode, seed = np.unravel_index(np.argmin(table), table.shape)
+    integral = shipped.get("integral")
+    gains = [[0.0, 0.0]]
+    if integral is None:
+        table = np.array([selection[mode] for mode in selection])[..., None]  # (modes, seeds, 1)
+        budget = shipped["within_budget"]
+        kept = None if budget is None else np.array([budget[mode] for mode in selection])[..., None]
+    else:
+        # Each candidate also scored with every pair of integral gains tried: the lowest
+        # selection cost of those keeping the voltage budget and the nominal accuracy.
+        gains = integral["gains_tried"]
+        assert gains[0] == [0.0, 0.0]  # the candidates without integral are among them
+        table = np.array([integral["selection_costs"][mode] for mode in selection])
+        kept = (np.array([integral["within_budget"][mode] for mode in selection])
+                & np.array([integral["accurate"][mode] for mode in selection]))
+        np.testing.assert_allclose(table[:, :, 0], [selection[m] for m in selection],
+                                   rtol=ROUNDING)
+    if kept is not None and np.any(kept):
+        table = np.where(kept, table, np.inf)
+    mode, seed, pair = np.unravel_index(np.argmin(table), table.shape)
     assert shipped["chosen_seed"] == seed == meta["seed"]
-    assert (controller_from_dict(data).feedforward == shipped["feedforward"]
-            == list(selection)[mode])
+    controller = controller_from_dict(data)
+    assert controller.feedforward == shipped["feedforward"] == list(selection)[mode]
+    assert list(controller.integral_gain) == gains[pair]
     np.testing.assert_allclose(scored[meta["settings"]["feedforward"]], costs, rtol=ROUNDING)
     settings = meta["settings"]
     assert (settings["particles"], settings["iterations"]) == (150, 100)
@@ -77,7 +93,8 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
     sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings
                else None)
     shipped = shipped_controller(kind, scenario_name)
-    tuned = with_feedforward(shipped, settings["feedforward"])  # as the swarm ran it
+    # as the swarm ran it: its feed-forward, no integral
+    tuned = with_integral(with_feedforward(shipped, settings["feedforward"]), NO_INTEGRAL)
     terms = objective_terms(tuned, get_scenario(scenario_name), objective=goal,
                             sensors=sensors)
     assert terms["cost"] == pytest.approx(meta.get("best_cost_twin", meta.get("best_cost")),
@@ -87,8 +104,8 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
         assert nominal == pytest.approx(meta["mrse_twin"], rel=ROUNDING)
     # and as it ships, with its own feed-forward
     scored = meta["shipped"]["feedforward_costs"]
-    terms = objective_terms(shipped, get_scenario(scenario_name), objective=goal,
-                            sensors=sensors)
+    terms = objective_terms(with_integral(shipped, NO_INTEGRAL), get_scenario(scenario_name),
+                            objective=goal, sensors=sensors)
     assert terms["cost"] == pytest.approx(scored[shipped.feedforward][meta["seed"]],
                                           rel=ROUNDING)
     # its selection cost: the same objective with the selection's plant draws
@@ -100,7 +117,12 @@ def test_a_shipped_files_cost_is_what_its_controller_gives(path):
     assert chooser.to_dict() == spec
     terms = objective_terms(shipped, get_scenario(scenario_name), objective=chooser,
                             sensors=sensors)
-    selection = meta["shipped"]["selection_costs"][shipped.feedforward][meta["seed"]]
+    integral = meta["shipped"].get("integral")
+    if integral is None:
+        selection = meta["shipped"]["selection_costs"][shipped.feedforward][meta["seed"]]
+    else:
+        pair = integral["gains_tried"].index(list(shipped.integral_gain))
+        selection = integral["selection_costs"][shipped.feedforward][meta["seed"]][pair]
     assert terms["cost"] == pytest.approx(selection, rel=ROUNDING)
 
 
@@ -163,11 +185,11 @@ def tracking():
 
 
 # Known misses, measured (the closing figures of docs/deployable-control.md): tuned on
-# the nominal plant, the feed-forward believing it, every kind loses accuracy under
-# 20 % error (median 7.2e-3 to 1.1e-2 rad against 6e-3).
+# the nominal plant, the feed-forward believing it, T1 and PD lose accuracy under 20 %
+# error even with their integral action (median 8.2e-3 rad against 6e-3; IT2 5.3e-3).
 ACCURACY_MISSES: set[str] = set()
 SENSOR_MISSES: set[str] = set()
-DRAW_MISSES = {"t1", "it2", "pd"}
+DRAW_MISSES = {"t1", "pd"}
 UNSEEN_MISSES: set[str] = set()
 
 
