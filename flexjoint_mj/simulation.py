@@ -157,6 +157,7 @@ def _compiled_run(controller, scenario, *, disturbance, delay_s, params, rotor_m
         "delay_steps": result.meta["delay_steps"],
         "disturbance": result.meta["disturbance"],
         "feedforward": batch.feedforward,
+        "integral_gain": batch.integral_rows()[0].tolist(),
         "sensors": result.meta["sensors"],
         "start": scenario.start,
         "clipped_periods": int(result.clipped[0]),

@@ -73,6 +73,7 @@ from flexjoint_mj.cli import (
 )
 from flexjoint_mj.feedforward import FEEDFORWARD_MODES
 from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
+from flexjoint_mj.integral import check_integral_gain
 from flexjoint_mj.jsonutil import json_number
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, OBJECTIVES, ROBUST
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
@@ -152,6 +153,9 @@ class TuneSettings:
     sensors : SensorSettings
         What the controllers measure in the swarm's runs and in the MuJoCo re-check
         (``--sensors``, ``--noise-seed``; recorded as its ``to_dict()``).
+    integral_gain : tuple of float
+        The tuned controller's integral gains, V/(rad·s), held fixed in the swarm
+        (``--integral-gain``; ``(0, 0)``: none).
     """
 
     controller: str
@@ -182,11 +186,13 @@ class TuneSettings:
     plant_params: dict | None = None
     plant_file: str | None = None
     sensors: SensorSettings = IDEAL
+    integral_gain: tuple[float, float] = (0.0, 0.0)
 
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as a JSON-ready dict."""
         values = dataclasses.asdict(self)
         values["weights"] = None if self.weights is None else list(self.weights)
+        values["integral_gain"] = list(self.integral_gain)
         return values
 
     def options(self) -> dict[str, Any]:
@@ -241,6 +247,9 @@ def build_parser() -> OneLineParser:
                              "variation in the cost, rad/V (default "
                              f"{DEPLOYABLE_VARIATION_WEIGHT:g}: 300 V per motor in 10 s "
                              "costs as much as 1.2e-3 rad of mean error)")
+    parser.add_argument("--integral-gain", metavar="K1,K2", default=None,
+                        help="integral action on each joint's error, V/(rad·s), held "
+                             "fixed while the swarm tunes the rest (default none)")
     parser.add_argument("--plant-error", metavar="FRACTION", type=float, default=0.2,
                         help="relative error of those draws, factors uniform in "
                              "[1 - F, 1 + F] on every constant but lengths and gear ratios "
@@ -315,6 +324,7 @@ def _settings(args) -> tuple[TuneSettings, Any]:
                            f"give --plants N too")
     weights = _weights(args.weights, loop.scenarios, args.objective)
     variation_weight = _variation_weight(args.variation_weight, args.objective)
+    integral_gain = _integral_gain(args.integral_gain)
     feedforward = args.feedforward or ("flatness" if args.objective == "deployable" else "none")
     if args.rotor_mount != "base" and args.plant == "twin":
         raise CommandError(f"--rotor-mount {args.rotor_mount} (rotor 2 on link 1) is a MuJoCo "
@@ -342,9 +352,20 @@ def _settings(args) -> tuple[TuneSettings, Any]:
         integrator=resolve_integrator("auto", params.coulomb_eps),
         plant_params=params.to_dict(),
         plant_file=None if args.plant_params is None else str(args.plant_params),
-        sensors=sensors,
+        sensors=sensors, integral_gain=integral_gain,
     )
     return settings, loop, params
+
+
+def _integral_gain(text: str | None) -> tuple[float, float]:
+    """``--integral-gain K1,K2``: two finite gains >= 0, V/(rad·s)."""
+    if text is None:
+        return (0.0, 0.0)
+    try:
+        return check_integral_gain([float(v) for v in text.split(",")], "--integral-gain")
+    except ValueError:
+        raise CommandError(f"--integral-gain {text}: give two finite gains >= 0 as K1,K2, "
+                           "V/(rad·s)") from None
 
 
 def _variation_weight(value: float | None, objective_name: str) -> float | None:
@@ -465,6 +486,8 @@ def _resume_metadata(settings: TuneSettings) -> dict:
     metadata = {key: settings.to_dict()[key] for key in keys}
     if settings.variation_weight not in (None, DEPLOYABLE_VARIATION_WEIGHT):
         metadata["variation_weight"] = settings.variation_weight
+    if any(settings.integral_gain):
+        metadata["integral_gain"] = list(settings.integral_gain)
     return metadata
 
 
@@ -613,7 +636,8 @@ def _tune(args, settings: TuneSettings, loop, params, outputs, staged: dict,
                 params=params, threads=settings.threads, checkpoint=args.checkpoint,
                 callback=callback, metadata=_resume_metadata(settings), executor=executor,
                 plant=settings.plant, rotor_mount=settings.rotor_mount,
-                integrator=settings.integrator, sensors=settings.sensors)
+                integrator=settings.integrator, sensors=settings.sensors,
+                integral_gain=settings.integral_gain)
     except ClusterLost as error:
         close()
         again = "run the same command again (with a new --scheduler address, or none)"
@@ -655,7 +679,10 @@ def _tune(args, settings: TuneSettings, loop, params, outputs, staged: dict,
           + f"): {settings.objective} objective"
           + ("" if settings.variation_weight in (None, DEPLOYABLE_VARIATION_WEIGHT)
              else f" (variation weight {settings.variation_weight:g} rad/V)")
-          + f", feed-forward {settings.feedforward}, "
+          + f", feed-forward {settings.feedforward}"
+          + ("" if not any(settings.integral_gain) else
+             ", integral gain {:g}, {:g} V/(rad·s)".format(*settings.integral_gain))
+          + ", "
           f"{settings.particles} particles x {settings.iterations} iterations, "
           f"seed {settings.seed}" + (" (resumed)" if resumed else ""))
     where = ("the twin (analytic plant)" if settings.plant == "twin" else "MuJoCo"

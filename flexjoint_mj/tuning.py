@@ -25,8 +25,9 @@ import numpy as np
 from flexjoint_mj.closed_loop import run
 from flexjoint_mj.cluster import row_chunks
 from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.jsonutil import json_number
-from flexjoint_mj.kinds.files import with_feedforward
+from flexjoint_mj.kinds.files import with_feedforward, with_integral
 from flexjoint_mj.kinds.registry import get_kind
 from flexjoint_mj.metrics import compute_metrics
 from flexjoint_mj.objectives import Objective, paper_objective
@@ -137,6 +138,9 @@ class SwarmSetup:
         The plant's integrator.
     sensors : SensorSettings
         What the controllers measure (:mod:`flexjoint_mj.sensors`; default ideal).
+    integral_gain : (float, float)
+        The controllers' integral gains, V/(rad·s), fixed, not searched
+        (:mod:`flexjoint_mj.integral`; default none).
     """
 
     kind: str
@@ -153,6 +157,7 @@ class SwarmSetup:
     rotor_mount: str = "base"
     integrator: str = "auto"
     sensors: SensorSettings = IDEAL
+    integral_gain: tuple[float, float] = NO_INTEGRAL
 
 
 def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup) -> np.ndarray:
@@ -187,7 +192,8 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
     if caps is None:
         # Particle-major: run i·G + g is particle i on plant g.
         batch = ControllerBatch(setup.kind, np.repeat(vectors, group, axis=0),
-                                feedforward=setup.feedforward, **setup.options)
+                                feedforward=setup.feedforward,
+                                integral_gain=setup.integral_gain, **setup.options)
         params = plants * count if group > 1 else plants[0]
         for s, case in enumerate(setup.scenarios):
             costs[:, s] = _batch_costs(batch, case, params, None, setup).reshape(count, group)
@@ -199,7 +205,7 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
             if alive.size == 0:
                 return objective.cost(costs)
             batch = ControllerBatch(setup.kind, vectors[alive], feedforward=setup.feedforward,
-                                    **setup.options)
+                                    integral_gain=setup.integral_gain, **setup.options)
             costs[alive, s, g] = _batch_costs(batch, case, params, run_caps[alive], setup)
     return objective.cost(costs)
 
@@ -236,8 +242,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                    feedforward: str = "none", params: PlantParams | None = None,
                    threads: int | None = None, bounded: bool = False,
                    executor: Any = None, plant: str = "twin", rotor_mount: str = "base",
-                   integrator: str = "auto",
-                   sensors: SensorSettings | None = None) -> Callable[[np.ndarray], np.ndarray]:
+                   integrator: str = "auto", sensors: SensorSettings | None = None,
+                   integral_gain: Any = NO_INTEGRAL) -> Callable[[np.ndarray], np.ndarray]:
     """Return the swarm's cost: unit-box points ``(P, dims)`` to costs ``(P,)``, rad.
 
     Parameters are those of :func:`tune_controller` (``options`` are the options the
@@ -256,7 +262,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                        nominal=nominal, options=dict(options or {}), feedforward=feedforward,
                        objective=objective, disturbance=disturbance, delay_s=delay_s,
                        threads=threads, plant=plant, rotor_mount=rotor_mount,
-                       integrator=integrator, sensors=IDEAL if sensors is None else sensors)
+                       integrator=integrator, sensors=IDEAL if sensors is None else sensors,
+                       integral_gain=check_integral_gain(integral_gain))
     best = {"costs": None}
     if executor is not None:
         # The workers use their own threads (one each on a local cluster).
@@ -293,7 +300,8 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                     callback: Callable | None = None, bounded: bool = True,
                     metadata: Any = None, executor: Any = None, plant: str = "twin",
                     rotor_mount: str = "base", integrator: str = "auto",
-                    sensors: SensorSettings | None = None) -> TuneResult:
+                    sensors: SensorSettings | None = None,
+                    integral_gain: Any = NO_INTEGRAL) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin or MuJoCo; return the best one.
 
     Parameters
@@ -357,6 +365,9 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
     sensors : SensorSettings, optional
         What the controllers measure in every run (:mod:`flexjoint_mj.sensors`: encoder
         counts, a filtered speed, noise of one seed); default ideal, the exact state.
+    integral_gain : (float, float)
+        Integral gains of the tuned controllers, V/(rad·s), held fixed while the swarm
+        tunes the kind's vector (:mod:`flexjoint_mj.integral`); default none.
 
     Returns
     -------
@@ -377,13 +388,16 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                           delay_s=delay_s, options=evaluated,
                           feedforward=feedforward, params=params, threads=threads,
                           bounded=bounded, executor=executor, plant=plant,
-                          rotor_mount=rotor_mount, integrator=integrator, sensors=sensors)
+                          rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
+                          integral_gain=integral_gain)
     result = minimize(cost, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
                       checkpoint=checkpoint, metadata=metadata)
     point = np.array(result.x)
     vector = space.decode(point)
     controller = with_feedforward(spec.from_vector(vector, **values), feedforward)
+    if has_integral(integral_gain):
+        controller = with_integral(controller, integral_gain)
     for array in (point, vector):
         array.setflags(write=False)
     return TuneResult(kind=kind, point=point, vector=vector, controller=controller,

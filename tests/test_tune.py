@@ -155,6 +155,10 @@ def test_cli_tunes_a_gravity_compensated_pd(tmp_path, capsys):
     ["--controller", "pd", "--variation-weight", "-0.01"],
     ["--controller", "pd", "--variation-weight", "nan"],
     ["--controller", "pd", "--variation-weight", "0.03", "--objective", "paper"],
+    ["--controller", "pd", "--integral-gain", "1,-2"],
+    ["--controller", "pd", "--integral-gain", "5"],
+    ["--controller", "pd", "--integral-gain", "nan,1"],
+    ["--controller", "pd", "--integral-gain", "a,b"],
     # a 1 rad step at t = 0: too far from rest for a planned start within 36 V
     ["--controller", "pd", "--feedforward", "flatness+start", "--scenario", "setpoint"],
 ])
@@ -221,6 +225,38 @@ def test_a_checkpoint_keeps_its_variation_weight(tmp_path, capsys):
                    "--variation-weight", "0.03"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "variation_weight" in err[0]
+
+
+def test_an_integral_gain_is_held_in_the_swarm_and_carried_by_its_result(tmp_path, capsys):
+    # The swarm tunes the kind's vector with the integral fixed: its best cost is what the
+    # written controller, integral included, gives; the file and the settings record it.
+    out, report = tmp_path / "pd.json", tmp_path / "report.json"
+    argv = ["--controller", "pd", *SHORT, "--scenario", "tracking", "--out", str(out),
+            "--json", str(report)]
+    assert main([*argv, "--integral-gain", "100,30"]) == 0
+    assert "integral gain 100, 30 V/(rad·s)" in capsys.readouterr().out
+    data = json.loads(report.read_text())
+    assert data["settings"]["integral_gain"] == [100.0, 30.0]
+    controller = load_controller(out)
+    assert controller.integral_gain == (100.0, 30.0)
+    from flexjoint_mj.objectives import deployable_objective
+    from flexjoint_mj.tuning import objective_terms
+
+    scenario = with_duration(get_scenario("tracking"), 1.0)
+    terms = objective_terms(controller, scenario, objective=deployable_objective())
+    assert terms["cost"] == pytest.approx(data["best_cost"], rel=1e-12)
+    # without the integral the same vector costs something else: the swarm ran with it
+    plain = objective_terms(PDController.from_vector(controller.to_vector(),
+                                                     feedforward=controller.feedforward),
+                            scenario, objective=deployable_objective())
+    assert plain["cost"] != pytest.approx(data["best_cost"], rel=1e-9)
+    # a checkpoint keeps its integral gain
+    checkpoint = tmp_path / "swarm.npz"
+    assert main([*argv, "--integral-gain", "100,30", "--checkpoint", str(checkpoint)]) == 0
+    capsys.readouterr()
+    status = main([*argv, "--checkpoint", str(checkpoint)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 2 and len(err) == 1 and "integral_gain" in err[0]
 
 
 def test_ctrl_c_keeps_a_checkpoint_that_resumes_to_the_uninterrupted_result(tmp_path):
