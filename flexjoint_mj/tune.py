@@ -73,7 +73,7 @@ from flexjoint_mj.cli import (
 )
 from flexjoint_mj.feedforward import FEEDFORWARD_MODES
 from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
-from flexjoint_mj.integral import check_integral_gain
+from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.jsonutil import json_number
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, OBJECTIVES, ROBUST
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
@@ -186,7 +186,7 @@ class TuneSettings:
     plant_params: dict | None = None
     plant_file: str | None = None
     sensors: SensorSettings = IDEAL
-    integral_gain: tuple[float, float] = (0.0, 0.0)
+    integral_gain: tuple[float, float] = NO_INTEGRAL
 
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as a JSON-ready dict."""
@@ -360,7 +360,7 @@ def _settings(args) -> tuple[TuneSettings, Any]:
 def _integral_gain(text: str | None) -> tuple[float, float]:
     """``--integral-gain K1,K2``: two finite gains >= 0, V/(rad·s)."""
     if text is None:
-        return (0.0, 0.0)
+        return NO_INTEGRAL
     try:
         return check_integral_gain([float(v) for v in text.split(",")], "--integral-gain")
     except ValueError:

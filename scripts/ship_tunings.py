@@ -174,20 +174,13 @@ def _rescored(tuned: list[dict], objectives: list[dict], modes: tuple[str, ...],
     return costs, goal.to_dict()
 
 
-def _within_budget(data: dict, mode: str, gains: tuple = (0.0, 0.0)) -> bool:
-    """Whether a candidate keeps the voltage budget on the nominal plant (twin).
+def _nominal_figures(data: dict, mode: str, gains: tuple = (0.0, 0.0)) -> dict[str, dict]:
+    """A candidate's loop figures on the nominal plant (twin), as the verdicts read them.
 
-    The limits a deployable tracking controller's voltages must keep, ideal and through
-    the realistic sensors (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`,
-    :data:`~flexjoint_mj.acceptance.SENSOR_TARGETS`): reversals, total variation, no
-    saturation after the start. Accuracy is not looked at.
+    ``ideal`` and ``sensed`` (through the realistic sensors) from the scenario's start,
+    ``holding`` from the holding start (ideal).
     """
-    from flexjoint_mj.acceptance import (
-        REVERSAL_BAND_V,
-        SENSOR_TARGETS,
-        TRACKING_TARGETS,
-        loop_figures,
-    )
+    from flexjoint_mj.acceptance import REVERSAL_BAND_V, loop_figures
     from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
     from flexjoint_mj.params import PAPER_PLANT
     from flexjoint_mj.scenarios import get_scenario
@@ -197,11 +190,26 @@ def _within_budget(data: dict, mode: str, gains: tuple = (0.0, 0.0)) -> bool:
     controller = with_integral(with_feedforward(controller_from_dict(data), mode), gains)
     scenario = get_scenario(data["meta"]["settings"]["scenario"])
     batch = ControllerBatch.from_controllers([controller])
-    ideal, sensed = (
-        loop_figures(simulate_batch(batch, scenario, record=True, sensors=sensors,
-                                    reversal_band_v=REVERSAL_BAND_V,
-                                    feedforward_model=PAPER_PLANT), 0)
-        for sensors in (None, REALISTIC))
+    cases = {"ideal": (scenario, None), "sensed": (scenario, REALISTIC),
+             "holding": (dataclasses.replace(scenario, start="holding"), None)}
+    return {name: loop_figures(simulate_batch(batch, case, record=True, sensors=sensors,
+                                              reversal_band_v=REVERSAL_BAND_V,
+                                              feedforward_model=PAPER_PLANT), 0)
+            for name, (case, sensors) in cases.items()}
+
+
+def _within_budget(figures: dict[str, dict]) -> bool:
+    """Whether a candidate keeps the voltage budget on the nominal plant (twin).
+
+    The limits a deployable tracking controller's voltages must keep, ideal and through
+    the realistic sensors (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`,
+    :data:`~flexjoint_mj.acceptance.SENSOR_TARGETS`): reversals, total variation, no
+    saturation after the start. Accuracy is not looked at. ``figures`` are
+    :func:`_nominal_figures`'.
+    """
+    from flexjoint_mj.acceptance import SENSOR_TARGETS, TRACKING_TARGETS
+
+    ideal, sensed = figures["ideal"], figures["sensed"]
     return (max(ideal["reversals_per_motor"]) <= TRACKING_TARGETS["reversals_per_motor"]
             and max(ideal["total_variation_v_per_motor"])
             <= TRACKING_TARGETS["total_variation_v_per_motor"]
@@ -211,22 +219,35 @@ def _within_budget(data: dict, mode: str, gains: tuple = (0.0, 0.0)) -> bool:
             <= SENSOR_TARGETS["total_variation_v_per_motor"])
 
 
+def _accurate(figures: dict[str, dict]) -> bool:
+    """Whether a candidate keeps a deployable tracking controller's accuracy on the nominal
+    plant (twin, ideal sensors): its MRSE, its largest error after the start, and from the
+    holding start over the whole run (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`).
+    ``figures`` are :func:`_nominal_figures`'."""
+    from flexjoint_mj.acceptance import TRACKING_TARGETS
+
+    ideal, bound = figures["ideal"], TRACKING_TARGETS["max_error_after_settle_rad"]
+    return (ideal["mrse_rad"] <= TRACKING_TARGETS["mrse_rad"]
+            and ideal["max_error_after_settle_rad"] <= bound
+            and figures["holding"]["max_error_rad"] <= bound)
+
+
 def _with_integral(files: list[dict], objectives: list[dict], modes: tuple[str, ...],
                    values: tuple[float, ...], candidates: list[tuple[int, str]]
                    ) -> tuple[dict, int, str, tuple[float, float]]:
     """Score every candidate (seed, feed-forward) with every pair of integral gains.
 
     Returns the record for ``meta.shipped.integral`` and the winner: seed, feed-forward
-    and gains, the lowest selection cost among the pairs within the voltage budget
-    (all pairs when none is).
+    and gains, the lowest selection cost among the pairs within the voltage budget and
+    the nominal accuracy (all pairs when none is).
     """
     pairs = [(a, b) for a in values for b in values]
     selection, _ = _rescored(files, objectives, modes, SELECTION_DRAWS, tuple(pairs))
     seeds = range(len(files))
-    budget = {m: [[_within_budget(files[s], m, pair) for pair in pairs] for s in seeds]
-              for m in modes}
-    accurate = {m: [[_accurate(files[s], m, pair) for pair in pairs] for s in seeds]
-                for m in modes}
+    figures = {m: [[_nominal_figures(files[s], m, pair) for pair in pairs] for s in seeds]
+               for m in modes}
+    budget = {m: [[_within_budget(f) for f in row] for row in figures[m]] for m in modes}
+    accurate = {m: [[_accurate(f) for f in row] for row in figures[m]] for m in modes}
     options = [(s, m, i) for s, m in candidates for i in range(len(pairs))]
     kept = [(s, m, i) for s, m, i in options
             if budget[m][s][i] and accurate[m][s][i]] or options
@@ -235,29 +256,6 @@ def _with_integral(files: list[dict], objectives: list[dict], modes: tuple[str, 
               "within_budget": budget, "accurate": accurate,
               "chosen_gain": list(pairs[index])}
     return record, seed, mode, pairs[index]
-
-
-def _accurate(data: dict, mode: str, gains: tuple) -> bool:
-    """Whether a candidate keeps a deployable tracking controller's accuracy on the nominal
-    plant (twin, ideal sensors): its MRSE, its largest error after the start, and from the
-    holding start over the whole run (:data:`flexjoint_mj.acceptance.TRACKING_TARGETS`)."""
-    from flexjoint_mj.acceptance import REVERSAL_BAND_V, TRACKING_TARGETS, loop_figures
-    from flexjoint_mj.kinds.files import controller_from_dict, with_feedforward, with_integral
-    from flexjoint_mj.params import PAPER_PLANT
-    from flexjoint_mj.scenarios import get_scenario
-    from flexjoint_mj.twin import ControllerBatch, simulate_batch
-
-    controller = with_integral(with_feedforward(controller_from_dict(data), mode), gains)
-    scenario = get_scenario(data["meta"]["settings"]["scenario"])
-    batch = ControllerBatch.from_controllers([controller])
-    figures, holding = (
-        loop_figures(simulate_batch(batch, case, record=True, reversal_band_v=REVERSAL_BAND_V,
-                                    feedforward_model=PAPER_PLANT), 0)
-        for case in (scenario, dataclasses.replace(scenario, start="holding")))
-    bound = TRACKING_TARGETS["max_error_after_settle_rad"]
-    return (figures["mrse_rad"] <= TRACKING_TARGETS["mrse_rad"]
-            and figures["max_error_after_settle_rad"] <= bound
-            and holding["max_error_rad"] <= bound)
 
 
 def _from_study(kind: str, folder: pathlib.Path) -> tuple[list[float], list[dict]]:
@@ -308,8 +306,8 @@ def main() -> int:
             candidates = [(s, m) for m in modes for s in range(len(costs))]
             budget = None
             if scenario in BUDGETED:
-                budget = {m: [_within_budget(files[s], m) for s in range(len(costs))]
-                          for m in modes}
+                budget = {m: [_within_budget(_nominal_figures(files[s], m))
+                              for s in range(len(costs))] for m in modes}
                 kept = [(s, m) for s, m in candidates if budget[m][s]]
                 candidates = kept or candidates  # none keeps it: the best of all, flagged
             best, mode = min(candidates, key=lambda pair: selection[pair[1]][pair[0]])

@@ -190,14 +190,23 @@ def test_mujoco_per_step_and_the_mujoco_twin_run_the_integral_alike():
                                rtol=0, atol=VOLTAGE_ATOL_V)
 
 
-def test_a_zero_gain_leaves_the_loop_as_it_was_to_the_bit():
-    controller = dataclasses.replace(PDController.from_vector(PD_GAINS), feedforward="flatness")
+def test_each_run_of_a_batch_integrates_with_its_own_gains():
+    # A batch mixing a controller without integral and one with it runs each as its own
+    # batch runs it, to the bit: the kernel reads every run's gains, not the first's.
+    plain = dataclasses.replace(PDController.from_vector(PD_GAINS), feedforward="flatness")
+    stiff = with_integral(plain, (40.0, 60.0))
     scenario = _moves()
-    runs = [simulate_batch(ControllerBatch.from_controllers([c]), scenario, params=PLANT,
-                           record=True)
-            for c in (controller, with_integral(controller, (0.0, 0.0)))]
-    np.testing.assert_array_equal(runs[0].controller_voltage, runs[1].controller_voltage)
-    np.testing.assert_array_equal(runs[0].mrse, runs[1].mrse)
+    plant = PLANT.replace(R=(1.92, 1.92))  # an offset for the integral to act on
+
+    def voltages(controllers):
+        return simulate_batch(ControllerBatch.from_controllers(controllers), scenario,
+                              params=plant, feedforward_model=PLANT,
+                              record=True).controller_voltage
+
+    mixed = voltages([plain, stiff])
+    np.testing.assert_array_equal(mixed[0], voltages([plain])[0])
+    np.testing.assert_array_equal(mixed[1], voltages([stiff])[0])
+    assert not np.array_equal(mixed[0], mixed[1])
 
 
 # -- what it is for -------------------------------------------------------------------------
