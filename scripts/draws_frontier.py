@@ -68,7 +68,7 @@ MARGIN = 0.05
 PENALTY_RAD = 0.05
 """Cost of a violation per unit of relative excess over its limit, rad."""
 
-PD_BOX = {  # V/rad, V·s/rad and V/(rad·s): a decade or more around the shipped gains
+PD_BOX = {  # V/rad, V·s/rad and V/(rad·s): each spans a decade or more about the shipped gain
     "kp1": (20.0, 600.0), "kd1": (1.0, 12.0), "kp2": (30.0, 600.0), "kd2": (0.5, 6.0),
     "ki1": (3.0, 2000.0), "ki2": (3.0, 2000.0)}
 SCALE_RANGE = (0.25, 4.0)
@@ -100,18 +100,14 @@ class Search:
                                             uncertainty.ALL_BUT_GEOMETRY)
         self.plants = list(plants)
         spec = get_kind(kind)
+        base = ControllerBatch.from_controllers([shipped_controller(kind, "tracking")])
+        self.options = dict(base.options)  # the shipped tuning's (reducer, rule base, ...)
         if kind == "pd":
-            self.options = {}
             self.lower = np.log10([low for low, _ in PD_BOX.values()])
             self.upper = np.log10([high for _, high in PD_BOX.values()])
-            shipped = shipped_controller("pd", "tracking")
-            base = ControllerBatch.from_controllers([shipped])
             self.start = np.log10(np.r_[base.vectors[0], base.integral_gains[0]])
             self.decode = self._decode_pd
             return
-        shipped = shipped_controller(kind, "tracking")
-        base = ControllerBatch.from_controllers([shipped])
-        self.options = dict(base.options)
         self.base = np.array(base.vectors[0])
         integral = np.log10(np.clip(base.integral_gains[0], *INTEGRAL_RANGE))
         low_i, high_i = np.log10(INTEGRAL_RANGE)
@@ -263,7 +259,7 @@ def search(kind: str, args: argparse.Namespace) -> None:
         print(f"    {name:<36} {value:<12.4g} {target:<10g} {verdict}")
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--kinds", nargs="+", default=["pd", "t1"],
                         choices=["t1", "it2", "pd"])
@@ -275,7 +271,7 @@ def main() -> int:
     parser.add_argument("--popsize", type=int, default=12)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--unconstrained", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     if args.draws < 1 or args.generations < 1 or args.popsize < 1:
         print("draws_frontier: --draws, --generations and --popsize must be >= 1",
               file=sys.stderr)

@@ -155,9 +155,14 @@ def test_the_frontier_figures_agree_with_the_acceptance_figures_of_the_same_cont
 
 
 @pytest.mark.parametrize("flags", [["--width", "0"], ["--width", "1.5"], ["--draws", "0"]])
-def test_the_frontier_refuses_bad_input_in_one_line_before_any_run(flags):
-    done = subprocess.run([sys.executable, str(SCRIPTS / "draws_frontier.py"), *flags],
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2 and done.stdout == ""
-    assert len(done.stderr.strip().splitlines()) == 1
-    assert done.stderr.startswith("draws_frontier: ")
+def test_the_frontier_refuses_bad_input_in_one_line_before_any_run(flags, capsys, monkeypatch):
+    frontier = _load("draws_frontier")
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("a search started on bad input")
+
+    monkeypatch.setattr(frontier, "search", no_run)
+    assert frontier.main(flags) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and len(captured.err.strip().splitlines()) == 1
+    assert captured.err.startswith("draws_frontier: ")
