@@ -145,7 +145,7 @@ class Search:
         return ControllerBatch(self.kind, vectors, feedforward="flatness+start",
                                integral_gain=gains, **self.options)
 
-    def figures(self, x: np.ndarray, *, draws: bool = True) -> dict[str, np.ndarray]:
+    def figures(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """Every searched figure of the population ``x`` (rows), on the twin."""
         vectors, gains = self.decode(x)
         batch = self.batch(vectors, gains)
@@ -167,11 +167,10 @@ class Search:
         out.update(sensed_mrse=np.asarray(sensed.mrse),
                    sensed_reversals=np.max(sensed.reversals, axis=1),
                    sensed_variation=np.max(sensed.total_variation, axis=1))
-        if draws:
-            count, each = len(x), len(self.plants)
-            drawn = self.batch(np.repeat(vectors, each, axis=0), np.repeat(gains, each, axis=0))
-            result = simulate_batch(drawn, self.tracking, params=self.plants * count, **common)
-            out["median"] = np.median(np.asarray(result.mrse).reshape(count, each), axis=1)
+        count, each = len(x), len(self.plants)
+        drawn = self.batch(np.repeat(vectors, each, axis=0), np.repeat(gains, each, axis=0))
+        result = simulate_batch(drawn, self.tracking, params=self.plants * count, **common)
+        out["median"] = np.median(np.asarray(result.mrse).reshape(count, each), axis=1)
         return out
 
 
