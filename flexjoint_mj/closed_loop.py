@@ -30,6 +30,8 @@ import math
 
 import numpy as np
 
+from flexjoint_mj.adaptation import Estimator
+from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.protocols import Controller, Plant
@@ -57,8 +59,9 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
 
     Parameters
     ----------
-    mode : {"none", "flatness", "flatness+start"}
-        The controller's feed-forward (:data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`).
+    mode : str
+        The controller's feed-forward (:data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`);
+        an adaptive mode's voltages are those it starts from, before any correction.
     scenario : Scenario
         Reference, sample times and (for the planned start) the initial state.
     model : PlantParams
@@ -79,9 +82,9 @@ def scenario_feedforward(mode: str, scenario: Scenario, model: PlantParams) -> n
         On an unknown mode, a reference without derivatives, or a start too far from
         the reference for a planned start within the voltage budget.
     """
-    from flexjoint_mj.feedforward import check_feedforward
+    from flexjoint_mj.feedforward import planned_voltages_mode
 
-    mode = check_feedforward(mode)
+    mode = planned_voltages_mode(mode)
     if mode == "none":
         return np.zeros((scenario.n_steps + 1, 2))
     try:
@@ -243,16 +246,28 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     integrating = has_integral(gains)
     integral, zero_row = np.zeros(2), np.zeros(2)
     control_limit = float(getattr(controller, "voltage_limit", params.voltage_limit))
+    # Adaptive feed-forward (flexjoint_mj.adaptation): the estimator takes each measurement
+    # the controller sees with the voltage the motors received over the period before it.
+    estimator = (Estimator(params if feedforward_model is None else feedforward_model,
+                           period, 1) if is_adaptive(mode) else None)
+    correction = np.zeros((rows, 2))
+    received = np.zeros((rows, 2))
 
     for k in range(steps):
         y = push(x if reader is None else sensed[k])
         seen[k] = y
         u = law(q_rows[k], dq_rows[k], y[0:2], y[4:6])
         u_ctrl[k] = u
+        added_k = added_rows[k] if added_rows is not None else zero_row
+        if estimator is not None and k >= delay_steps:
+            sample = k - delay_steps
+            estimator.update(y[None, 0:2], y[None, 2:4],
+                             received[None, sample - 1] if sample >= 1 else zero_row[None])
+            correction[k] = estimator.correction_v()[0]
+            added_k = added_k + correction[k]
         if integrating:
             u_ctrl[k], integral = integral_step(
-                u_ctrl[k], integral, gains, q_rows[k] - y[0:2],
-                added_rows[k] if added_rows is not None else zero_row, period,
+                u_ctrl[k], integral, gains, q_rows[k] - y[0:2], added_k, period,
                 control_limit, params.voltage_limit)
         u = u_ctrl[k]
         # NaN fails every comparison, so one test catches NaN and infinities.
@@ -261,8 +276,10 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
                            f"at t = {time_s[k]:.6g} s")
             stop_time = float(time_s[k])
             break
+        if estimator is not None:
+            received[k] = np.clip(u + added_k, -params.voltage_limit, params.voltage_limit)
         try:
-            x = step(u + added_rows[k] if added_rows is not None else u)
+            x = step(u + added_k if added_rows is not None else u)
         except FloatingPointError as error:
             # The plant found its state non-finite (a failed integration): the run
             # diverged there, as the test below would have said.
@@ -282,8 +299,10 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     else:
         seen[steps] = push(x if reader is None else sensed[steps])
         u_ctrl[steps] = u_ctrl[steps - 1]
+        correction[steps] = correction[steps - 1]  # the last voltage repeats whole
 
-    applied = u_ctrl if added_rows is None else u_ctrl + u_ff
+    applied = (u_ctrl if added_rows is None else
+               u_ctrl + u_ff if estimator is None else u_ctrl + (u_ff + correction))
     voltage = np.clip(applied, -params.voltage_limit, params.voltage_limit)
     # Held periods in which the plant's limit clipped controller + feed-forward + disturbance.
     clipped_periods = int(np.count_nonzero(np.any(voltage[:steps] != applied[:steps], axis=-1)
@@ -301,6 +320,9 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         "disturbance": disturbance.to_dict() if hasattr(disturbance, "to_dict") else None,
         "feedforward": mode,
         "integral_gain": gains.tolist(),
+        # The adaptive feed-forward's final estimate of each motor's (a, b, c).
+        "motor_estimates": (None if estimator is None else
+                            estimator.estimate[0].tolist()),
         "sensors": sensors.to_dict(),
         "start": scenario.start,
         "clipped_periods": clipped_periods,

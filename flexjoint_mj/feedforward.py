@@ -45,16 +45,21 @@ __all__ = [
     "FEEDFORWARD_MODES",
     "FEEDFORWARD_COULOMB_EPS",
     "check_feedforward",
+    "planned_voltages_mode",
+    "is_adaptive",
     "link_torque_jet",
     "flat_signals",
     "desired_state",
     "feedforward_voltages",
 ]
 
-FEEDFORWARD_MODES = ("none", "flatness", "flatness+start")
+FEEDFORWARD_MODES = ("none", "flatness", "flatness+start", "flatness+adaptive",
+                     "flatness+start+adaptive")
 """``"none"``: feedback only; ``"flatness"``: add :func:`feedforward_voltages`;
 ``"flatness+start"``: the same after a planned start from the scenario's initial state
-onto the reference (:mod:`flexjoint_mj.start_plan`)."""
+onto the reference (:mod:`flexjoint_mj.start_plan`); either with ``"+adaptive"``: corrected
+while running by the motors' voltage equations identified online
+(:mod:`flexjoint_mj.adaptation`)."""
 
 FEEDFORWARD_COULOMB_EPS = 1e-2  # rad/s
 """Smoothing of the Coulomb term in the feed-forward's model (see the module docstring)."""
@@ -66,6 +71,20 @@ def check_feedforward(mode: object) -> str:
         raise ValueError(f"feedforward = {mode!r}: choose one of "
                          f"{', '.join(map(repr, FEEDFORWARD_MODES))}")
     return str(mode)
+
+
+def planned_voltages_mode(mode: str) -> str:
+    """Return the mode whose voltages ``mode`` plays before any online correction.
+
+    ``"flatness+start+adaptive"`` plays the voltages of ``"flatness+start"``, and so on.
+    """
+    mode = check_feedforward(mode)
+    return mode.removesuffix("+adaptive")
+
+
+def is_adaptive(mode: str) -> bool:
+    """Return whether feed-forward ``mode`` identifies the motors online."""
+    return check_feedforward(mode).endswith("+adaptive")
 
 
 # --- jets: normalised Taylor coefficients along axis 0 -----------------------------

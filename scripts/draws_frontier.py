@@ -28,6 +28,10 @@ sensors. A violation costs ``0.05 rad`` per unit of relative excess, which no me
 gain repays. ``--unconstrained`` drops them: the lowest median the structure reaches
 at all.
 
+The feed-forward is the fixed one, ``flatness+start``, whatever the shipped file's:
+this is the frontier of controllers whose feed-forward keeps the nominal model, which
+the adaptive feed-forward (:mod:`flexjoint_mj.adaptation`) was made to pass.
+
 ``--popsize`` is scipy's: points per coordinate. The best point is then measured as
 the acceptance measures the shipped tunings
 (:func:`flexjoint_mj.acceptance.tracking_figures`: MuJoCo, the 200 acceptance draws,

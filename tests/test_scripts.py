@@ -130,11 +130,13 @@ def test_the_frontier_figures_agree_with_the_acceptance_figures_of_the_same_cont
     frontier = _load("draws_frontier")
     from flexjoint_mj.acceptance import _run, loop_figures
     from flexjoint_mj.controllers import shipped_controller
+    from flexjoint_mj.kinds.files import with_feedforward
     from flexjoint_mj.scenarios import get_scenario, with_start
 
     space = frontier.Search("pd", "scales", draws=3, draw_seed=7)
     figures = space.figures(space.start[None])
-    controller = shipped_controller("pd", "tracking")
+    # the search's feed-forward, fixed (the shipped file's may be adaptive)
+    controller = with_feedforward(shipped_controller("pd", "tracking"), "flatness+start")
     tracking = get_scenario("tracking")
     # The acceptance module's own figures of the twin runs (a separate code path). The
     # search's gains come back through 10**log10(.), a few ulp from the file's; this

@@ -9,9 +9,12 @@ and are handled here, so no kind's parser sees them: ``"feedforward"`` (``"none"
 default, or ``"flatness"``: the controller adds the reference feed-forward wherever
 it runs) with ``"feedforward_start"`` (``"reference"``, the default, or ``"planned"``:
 the feed-forward starts with a planned start from the scenario's initial state, the
-``"flatness+start"`` mode), ``"integral_gain"`` (two numbers >= 0, V/(rad·s), joint
-1's and joint 2's integral action on the error, :mod:`flexjoint_mj.integral`; absent,
-the default, is none), and ``"meta"``, the file's provenance (command, seed, version).
+``"flatness+start"`` mode) and ``"feedforward_adaptive"`` (``false``, the default, or
+``true``: the feed-forward is corrected by the motors' voltage equations identified
+online, the ``"+adaptive"`` modes, :mod:`flexjoint_mj.adaptation`), ``"integral_gain"``
+(two numbers >= 0, V/(rad·s), joint 1's and joint 2's integral action on the error,
+:mod:`flexjoint_mj.integral`; absent, the default, is none), and ``"meta"``, the file's
+provenance (command, seed, version).
 The formats are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
@@ -30,7 +33,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from flexjoint_mj.atomic import atomic_write_bytes
-from flexjoint_mj.feedforward import check_feedforward
+from flexjoint_mj.feedforward import check_feedforward, is_adaptive, planned_voltages_mode
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
 
@@ -97,7 +100,8 @@ def controller_from_dict(data: Any) -> Any:
         raise ParameterFileError(str(error)) from None
 
 
-FILE_KEYS = ("meta", "feedforward", "feedforward_start", "integral_gain")
+FILE_KEYS = ("meta", "feedforward", "feedforward_start", "feedforward_adaptive",
+             "integral_gain")
 """The top-level keys every kind's file may carry, which no kind's parser sees."""
 
 FEEDFORWARD_STARTS = ("reference", "planned")
@@ -109,14 +113,16 @@ def feedforward_keys(mode: str) -> dict[str, str]:
     """Return the file keys of feed-forward ``mode`` (none for ``"none"``, the default).
 
     ``"flatness+start"`` is written ``"feedforward": "flatness"`` with
-    ``"feedforward_start": "planned"``, so that ``"feedforward"`` keeps its two values.
+    ``"feedforward_start": "planned"``, and an adaptive mode adds
+    ``"feedforward_adaptive": true``, so that ``"feedforward"`` keeps its two values.
     """
-    mode = check_feedforward(mode)
+    keys: dict[str, Any] = {"feedforward_adaptive": True} if is_adaptive(mode) else {}
+    mode = planned_voltages_mode(mode)
     if mode == "none":
         return {}
     if mode == "flatness+start":
-        return {"feedforward": "flatness", "feedforward_start": "planned"}
-    return {"feedforward": mode}
+        return {"feedforward": "flatness", "feedforward_start": "planned", **keys}
+    return {"feedforward": mode, **keys}
 
 
 def _file_feedforward(data: Mapping[str, Any]) -> str:
@@ -126,11 +132,19 @@ def _file_feedforward(data: Mapping[str, Any]) -> str:
     if start not in FEEDFORWARD_STARTS:
         raise ParameterFileError(f"feedforward_start = {start!r}: choose one of "
                                  f"{', '.join(map(repr, FEEDFORWARD_STARTS))}")
+    adaptive = data.get("feedforward_adaptive", False)
+    if not isinstance(adaptive, bool):
+        raise ParameterFileError(f"feedforward_adaptive = {adaptive!r}: give true or false")
     if start == "planned":
         if mode != "flatness":
             raise ParameterFileError(f"feedforward_start = 'planned' needs feedforward "
                                      f"'flatness', not {mode!r}")
-        return "flatness+start"
+        mode = "flatness+start"
+    if adaptive and not is_adaptive(mode):
+        if mode == "none":
+            raise ParameterFileError("feedforward_adaptive = true needs feedforward "
+                                     "'flatness', not 'none'")
+        mode += "+adaptive"
     return mode
 
 

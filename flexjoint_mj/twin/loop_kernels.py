@@ -90,12 +90,23 @@ def _blank(b, first_state, first_voltage, rec_state, rec_voltage, rec_control, r
 # Layout of the kernel's small arrays (numba freezes module integers as constants).
 # counts: int64; the C_SENSORS ... C_SPEED_FILTER entries are 0 (off) or 1 (on)
 (C_DELAY, C_WORK_ROWS, C_WORK_COLS, C_STATE, C_PLANT_ROWS, C_PLANT_COLS, C_SENSORS,
- C_LINK_COUNTS, C_MOTOR_COUNTS, C_SPEED_FILTER, N_COUNTS) = range(11)
+ C_LINK_COUNTS, C_MOTOR_COUNTS, C_SPEED_FILTER, C_ADAPTIVE, N_COUNTS) = range(12)
 # settings: float64; the plant's own settings (twin/advance.py) come first
 S_STEP = adv.S_STEP
 # (the sensors': link and motor count steps Δ, rad, and the speed filter's α)
 (S_CONTROL_LIMIT, S_BOUND, S_TV_WEIGHT, S_REVERSAL_BAND, S_LINK_STEP, S_MOTOR_STEP,
- S_ALPHA, N_SETTINGS) = range(adv.N_SETTINGS, adv.N_SETTINGS + 8)
+ S_ALPHA, S_ADAPT_ALPHA, S_ADAPT_NOISE_VAR, S_ADAPT_JOINT1) = range(adv.N_SETTINGS,
+                                                                   adv.N_SETTINGS + 10)
+# (the adaptive feed-forward's, flexjoint_mj.adaptation: the regressor filter's α and
+# the equation error's variance ν², then per joint, from S_ADAPT_JOINT1 and
+# S_ADAPT_JOINT2, its nominal a, b, c, its gear ratio r and the prior variances of a, b, c)
+A_NOMINAL, A_RATIO, A_PRIOR, N_ADAPT_SETTINGS = 0, 3, 4, 7
+S_ADAPT_JOINT2 = S_ADAPT_JOINT1 + N_ADAPT_SETTINGS
+N_SETTINGS = S_ADAPT_JOINT2 + N_ADAPT_SETTINGS
+# The estimator's memory per joint (_estimate): last rotor angle, deflection and speed,
+# the filtered voltage and regressor (3), the estimate (3) and its covariance (3 x 3)
+(E_ANGLE, E_DEFLECTION, E_SPEED, E_VOLTAGE, E_REGRESSOR, E_THETA, E_COVARIANCE,
+ N_ESTIMATOR) = 0, 1, 2, 3, 4, 7, 10, 19
 # out: float64 per run
 O_MRSE, O_COST, O_TV1, O_TV2, O_REV1, O_REV2, O_CLIPPED, O_EVALUATIONS, N_OUT = (
     0, 1, 2, 3, 4, 5, 6, 7, 8)
@@ -117,6 +128,69 @@ def _with_integral(u0, integral, gain, error, added, period, control_limit, plan
     if not ((high and error > 0.0) or (low and error < 0.0)):
         integral = integral + period * gain * error
     return u, integral
+
+
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _start_estimator(memory, settings, base):
+    """Fill one joint's estimator memory (``E_*``) with its prior (settings from ``base``)."""
+    for i in range(N_ESTIMATOR):
+        memory[i] = 0.0
+    for i in range(3):
+        memory[E_THETA + i] = settings[base + A_NOMINAL + i]
+        memory[E_COVARIANCE + 4 * i] = settings[base + A_PRIOR + i]
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _estimate(memory, settings, base, j, link, rotor, voltage, period):
+    """One joint's estimator takes measurement ``j``; return the feed-forward's correction, V.
+
+    :class:`flexjoint_mj.adaptation.Estimator`'s ``update`` then ``correction_v``,
+    operation for operation: ``link``, ``rotor`` the measured angles of sample ``j``,
+    ``voltage`` the one the motor received over the period that ended there.
+    """
+    deflection = settings[base + A_RATIO] * rotor - link
+    if j >= 1:
+        speed = (rotor - memory[E_ANGLE]) / period
+        if j >= 2:
+            a = settings[S_ADAPT_ALPHA]
+            memory[E_VOLTAGE] = a * memory[E_VOLTAGE] + (1.0 - a) * voltage
+            r0 = (speed - memory[E_SPEED]) / period
+            r2 = 0.5 * (deflection + memory[E_DEFLECTION])
+            memory[E_REGRESSOR] = a * memory[E_REGRESSOR] + (1.0 - a) * r0
+            memory[E_REGRESSOR + 1] = a * memory[E_REGRESSOR + 1] + (1.0 - a) * speed
+            memory[E_REGRESSOR + 2] = a * memory[E_REGRESSOR + 2] + (1.0 - a) * r2
+            if j >= 3:
+                phi0 = memory[E_REGRESSOR]
+                phi1 = memory[E_REGRESSOR + 1]
+                phi2 = memory[E_REGRESSOR + 2]
+                c = E_COVARIANCE
+                pp0 = memory[c] * phi0 + memory[c + 1] * phi1 + memory[c + 2] * phi2
+                pp1 = memory[c + 3] * phi0 + memory[c + 4] * phi1 + memory[c + 5] * phi2
+                pp2 = memory[c + 6] * phi0 + memory[c + 7] * phi1 + memory[c + 8] * phi2
+                den = settings[S_ADAPT_NOISE_VAR] + phi0 * pp0 + phi1 * pp1 + phi2 * pp2
+                g0, g1, g2 = pp0 / den, pp1 / den, pp2 / den
+                t = E_THETA
+                residual = memory[E_VOLTAGE] - (memory[t] * phi0 + memory[t + 1] * phi1
+                                                + memory[t + 2] * phi2)
+                memory[t] = memory[t] + g0 * residual
+                memory[t + 1] = memory[t + 1] + g1 * residual
+                memory[t + 2] = memory[t + 2] + g2 * residual
+                memory[c] = memory[c] - g0 * pp0
+                memory[c + 1] = memory[c + 1] - g0 * pp1
+                memory[c + 2] = memory[c + 2] - g0 * pp2
+                memory[c + 3] = memory[c + 3] - g1 * pp0
+                memory[c + 4] = memory[c + 4] - g1 * pp1
+                memory[c + 5] = memory[c + 5] - g1 * pp2
+                memory[c + 6] = memory[c + 6] - g2 * pp0
+                memory[c + 7] = memory[c + 7] - g2 * pp1
+                memory[c + 8] = memory[c + 8] - g2 * pp2
+        memory[E_SPEED] = speed
+    memory[E_ANGLE] = rotor
+    memory[E_DEFLECTION] = deflection
+    if j < 1:
+        return 0.0
+    return ((memory[E_THETA + 1] - settings[base + A_NOMINAL + 1]) * memory[E_SPEED]
+            + (memory[E_THETA + 2] - settings[base + A_NOMINAL + 2]) * memory[E_DEFLECTION])
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
@@ -158,6 +232,7 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
     # The speed filter's memory: the previous quantised link angles and estimates.
     previous1, previous2, speed1, speed2 = 0.0, 0.0, 0.0, 0.0
     m1, m2, d1, d2 = 0.0, 0.0, 0.0, 0.0  # the measurement of t_k (with sensors)
+    r1, r2 = 0.0, 0.0  # the rotor angles of it
     p = plant[b]
     plant_limit = p[_VLIM]
     handle = handles[thread, models[b]]
@@ -171,11 +246,20 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
     work = np.empty((counts[C_WORK_ROWS], counts[C_WORK_COLS]))
     state = np.zeros((2, max(counts[C_STATE], 1)))
     state1, state2 = state[0], state[1]
-    # Ring buffer of measurements (q1, q2, dq1, dq2); prefilled with the initial one,
-    # slot (k + 1) mod (n + 1) then always holds the sample of t_{k-n}.
-    line = np.empty((delay_steps + 1, 4))
+    # Ring buffer of measurements (q1, q2, dq1, dq2, qm1, qm2); prefilled with the initial
+    # one, slot (k + 1) mod (n + 1) then always holds the sample of t_{k-n}.
+    line = np.empty((delay_steps + 1, 6))
     for s in range(delay_steps + 1):
         line[s, 0], line[s, 1], line[s, 2], line[s, 3] = memory[0], memory[1], memory[4], memory[5]
+        line[s, 4], line[s, 5] = memory[2], memory[3]
+    # The adaptive feed-forward's estimators (flexjoint_mj.adaptation), and the voltages
+    # the motors received, by period: slot k mod (n + 1) holds that of period k - n - 1
+    # until period k's replaces it.
+    adaptive = counts[C_ADAPTIVE] != 0
+    estimator1, estimator2 = np.empty(N_ESTIMATOR), np.empty(N_ESTIMATOR)
+    _start_estimator(estimator1, settings, S_ADAPT_JOINT1)
+    _start_estimator(estimator2, settings, S_ADAPT_JOINT2)
+    received = np.zeros((delay_steps + 1, 2))
     total = 0.0  # sum of sqrt(e1² + e2²), eq. (22)
     variation = 0.0  # sum of |u_k - u_k-1| over both motors, weighted into the cost
     tv1, tv2 = 0.0, 0.0
@@ -233,28 +317,41 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
             first, last = (0, delay_steps) if k == 0 else (slot, slot)
             for s in range(first, last + 1):
                 line[s, 0], line[s, 1], line[s, 2], line[s, 3] = m1, m2, d1, d2
+                line[s, 4], line[s, 5] = r1, r2
         else:
             line[slot, 0], line[slot, 1] = memory[0], memory[1]
             line[slot, 2], line[slot, 3] = memory[4], memory[5]
+            line[slot, 4], line[slot, 5] = memory[2], memory[3]
         seen = (k + 1) % (delay_steps + 1)
         error1 = q_ref[k, 0] - line[seen, 0]
         error2 = q_ref[k, 1] - line[seen, 1]
+        # Feed-forward plus disturbance (summed before the loop, as closed_loop.run sums
+        # them), with the adaptive feed-forward's correction from the measurement seen.
+        added1, added2 = added[k, 0], added[k, 1]
+        if adaptive and k >= delay_steps:
+            sample = k - delay_steps
+            before1 = received[slot, 0] if sample >= 1 else 0.0
+            before2 = received[slot, 1] if sample >= 1 else 0.0
+            added1 = added1 + _estimate(estimator1, settings, S_ADAPT_JOINT1, sample,
+                                        line[seen, 0], line[seen, 4], before1, period)
+            added2 = added2 + _estimate(estimator2, settings, S_ADAPT_JOINT2, sample,
+                                        line[seen, 1], line[seen, 5], before2, period)
         u1 = law(row1, error1, dq_ref[k, 0] - line[seen, 2],
                  u_kind[k, 0], control_limit, period, mode, ints, floats, state1, work)
         u2 = law(row2, error2, dq_ref[k, 1] - line[seen, 3],
                  u_kind[k, 1], control_limit, period, mode, ints, floats, state2, work)
         if gain1 != 0.0:
-            u1, integral1 = _with_integral(u1, integral1, gain1, error1, added[k, 0], period,
+            u1, integral1 = _with_integral(u1, integral1, gain1, error1, added1, period,
                                            control_limit, plant_limit)
         if gain2 != 0.0:
-            u2, integral2 = _with_integral(u2, integral2, gain2, error2, added[k, 1], period,
+            u2, integral2 = _with_integral(u2, integral2, gain2, error2, added2, period,
                                            control_limit, plant_limit)
-        # Feed-forward plus disturbance join the controller's voltage before the plant's
-        # own limit (summed before the loop, as closed_loop.run sums them).
-        w1 = u1 + added[k, 0]
-        w2 = u2 + added[k, 1]
+        # They join the controller's voltage before the plant's own limit.
+        w1 = u1 + added1
+        w2 = u2 + added2
         v1 = _saturate(w1, plant_limit)
         v2 = _saturate(w2, plant_limit)
+        received[slot, 0], received[slot, 1] = v1, v2
         if v1 != w1 or v2 != w2:
             clipped += 1
         if k > 0:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from flexjoint_mj.closed_loop import DIVERGENCE_NORM, scenario_feedforward
+from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integration import resolve_integrator
 from flexjoint_mj.kinds.base import TwinLaw
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
@@ -85,6 +86,9 @@ class Problem:
         The scheme run: ``"ark"`` (adaptive IMEX) or ``"rk4"``.
     sensors : SensorSettings
         What the controllers measure (:mod:`flexjoint_mj.sensors`); ideal: the state.
+    feedforward_model : PlantParams
+        The model the feed-forward believes in; an adaptive feed-forward's estimators
+        start from its motors (:mod:`flexjoint_mj.adaptation`).
     noise_rad : ndarray, shape (N + 1, 4)
         The sensors' angle noise at each sample, one realisation for every run
         (:func:`flexjoint_mj.sensors.noise_samples`; zeros without noise), rad.
@@ -121,7 +125,13 @@ class Problem:
     rotor_mount: str = "base"
     integrator: str = "ark"
     sensors: SensorSettings = IDEAL
+    feedforward_model: PlantParams = PAPER_PLANT
     noise_rad: np.ndarray | None = None
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the controllers' feed-forward identifies the motors online."""
+        return is_adaptive(self.controllers.feedforward)
 
     @property
     def runs(self) -> int:
@@ -235,7 +245,8 @@ def prepare(controllers: ControllerBatch, scenario: Scenario, *, disturbance=Non
                    disturbance=disturbance, delay_s=float(delay_s), delay_steps=delay_steps,
                    timestep_s=timestep_s, substeps=substeps, divergence_bound=bound,
                    variation_weight=weight, reversal_band_v=band, plant=plant,
-                   rotor_mount=rotor_mount, integrator=integrator, sensors=sensors, **arrays)
+                   rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
+                   feedforward_model=feedforward_model, **arrays)
 
 
 def _plants(params, runs: int) -> tuple[PlantParams, ...]:

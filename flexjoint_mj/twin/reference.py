@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from flexjoint_mj.adaptation import Estimator
 from flexjoint_mj.dynamics import rk4_step
 from flexjoint_mj.integral import has_integral, integral_step
 from flexjoint_mj.integration import IntegrationCounts, advance_period
@@ -95,15 +96,26 @@ def run_reference(problem: Problem) -> dict[str, np.ndarray]:
         sensed[:, 0] = reading[:, 0:6]
     line = DelayLine(problem.delay_s, period, x if reader is None else reading)
     limit_sq = problem.divergence_bound ** 2
+    # The adaptive feed-forward (flexjoint_mj.adaptation): each measurement seen, with the
+    # voltage the motors received over the period before it.
+    delay = problem.delay_steps
+    estimator = (Estimator(problem.feedforward_model, period, runs) if problem.adaptive
+                 else None)
     with np.errstate(invalid="ignore", over="ignore"):
         for k in range(steps):
             seen = line.push(x if reader is None else reading)
             u = _controller_voltage(problem, rows, k, seen, law_state)
+            added = problem.added_v[k]
+            if estimator is not None and k >= delay:
+                sample = k - delay
+                estimator.update(seen[:, 0:2], seen[:, 2:4],
+                                 voltage[:, sample - 1] if sample >= 1 else np.zeros((runs, 2)))
+                added = added + estimator.correction_v()
             if integrating:
                 u, integral = integral_step(u, integral, gains, problem.q_ref[k] - seen[:, 0:2],
-                                            problem.added_v[k], period,
+                                            added, period,
                                             problem.controllers.voltage_limit, plant_limit)
-            wanted = u + problem.added_v[k]
+            wanted = u + added
             v = np.clip(wanted, -plant_limit, plant_limit)
             clipped += np.any(v != wanted, axis=-1) & (failed_at < 0)
             control[:, k], voltage[:, k] = u, v
