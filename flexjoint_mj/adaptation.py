@@ -49,9 +49,10 @@ correction joins the feed-forward before the plant's limit, and the controller's
 integral action (:mod:`flexjoint_mj.integral`) treats it as part of the feed-forward.
 
 Every closed loop of the package applies it the same way, operation for operation:
-:func:`flexjoint_mj.closed_loop.run` (either plant) and the twin's numpy reference
-through :class:`Estimator`, the compiled kernel through its scalar copy
-(:mod:`flexjoint_mj.twin.loop_kernels`). Its three settings are module constants, a
+the twin's numpy reference through :class:`Estimator`, here; the compiled kernel and
+:func:`flexjoint_mj.closed_loop.run` (either plant) through its compiled scalar copy
+(:class:`flexjoint_mj.twin.loop_kernels.JointEstimators`), which the tests hold to
+this one. Its three settings are module constants, a
 choice, measured in docs/deployable-control.md: they are not tuned per controller.
 
 Pure numpy; no MuJoCo, no files.

@@ -30,7 +30,6 @@ import math
 
 import numpy as np
 
-from flexjoint_mj.adaptation import Estimator
 from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
@@ -247,9 +246,14 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     integral, zero_row = np.zeros(2), np.zeros(2)
     control_limit = float(getattr(controller, "voltage_limit", params.voltage_limit))
     # Adaptive feed-forward (flexjoint_mj.adaptation): the estimator takes each measurement
-    # the controller sees with the voltage the motors received over the period before it.
-    estimator = (Estimator(params if feedforward_model is None else feedforward_model,
-                           period, 1) if is_adaptive(mode) else None)
+    # the controller sees with the voltage the motors received over the period before it,
+    # in the twin kernel's own compiled arithmetic.
+    estimator = None
+    if is_adaptive(mode):
+        from flexjoint_mj.twin.loop_kernels import JointEstimators
+
+        estimator = JointEstimators(params if feedforward_model is None else feedforward_model,
+                                    period)
     correction = np.zeros((rows, 2))
     received = np.zeros((rows, 2))
 
@@ -261,9 +265,8 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         added_k = added_rows[k] if added_rows is not None else zero_row
         if estimator is not None and k >= delay_steps:
             sample = k - delay_steps
-            estimator.update(y[None, 0:2], y[None, 2:4],
-                             received[None, sample - 1] if sample >= 1 else zero_row[None])
-            correction[k] = estimator.correction_v()[0]
+            correction[k] = estimator.correction(
+                sample, y[0:2], y[2:4], received[sample - 1] if sample >= 1 else zero_row)
             added_k = added_k + correction[k]
         if integrating:
             u_ctrl[k], integral = integral_step(
@@ -321,8 +324,7 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         "feedforward": mode,
         "integral_gain": gains.tolist(),
         # The adaptive feed-forward's final estimate of each motor's (a, b, c).
-        "motor_estimates": (None if estimator is None else
-                            estimator.estimate[0].tolist()),
+        "motor_estimates": None if estimator is None else estimator.estimate.tolist(),
         "sensors": sensors.to_dict(),
         "start": scenario.start,
         "clipped_periods": clipped_periods,

@@ -73,7 +73,7 @@ PENALTY_RAD = 0.05
 """Cost of a violation per unit of relative excess over its limit, rad."""
 
 PD_BOX = {  # V/rad, V·s/rad and V/(rad·s): each spans a decade or more about the shipped gain
-    "kp1": (20.0, 600.0), "kd1": (1.0, 12.0), "kp2": (30.0, 600.0), "kd2": (0.5, 6.0),
+    "kp1": (20.0, 600.0), "kd1": (1.0, 12.0), "kp2": (30.0, 600.0), "kd2": (0.2, 6.0),
     "ki1": (3.0, 2000.0), "ki2": (3.0, 2000.0)}
 SCALE_RANGE = (0.25, 4.0)
 INTEGRAL_RANGE = (3.0, 1000.0)

@@ -49,9 +49,17 @@ keeps it inside; the best of three seeds there spends 216 V, at a tracking MRSE 
 2.5e-3 rad against 2.0e-3. The fuzzy controllers, whose gain falls near zero error,
 stay inside at 2e-2.
 
-The tracking gains are scored so with the flatness feed-forward they were tuned with
-and with the planned start from rest (``flatness+start``,
+The tracking gains are scored so with the flatness feed-forward they were tuned with,
+with the planned start from rest (``flatness+start``) and with that feed-forward
+corrected online by the motors' identified voltage equations
+(``flatness+start+adaptive``, :mod:`flexjoint_mj.adaptation`;
 :data:`DEPLOYED_FEEDFORWARDS`), and the lowest over seeds and feed-forwards ships.
+The identification leaves the nominal plant's figures about where they are and takes
+most of a back-EMF error away, which the draws' selection cost sees: without integral
+action it lowers every seed's selection cost, of every kind. Where it makes a
+candidate miss the voltage budget or the accuracy below (the IT2 of seed 1 with
+integral gains (100, 300), which answers the hundredths of a volt of a nominal run's
+correction by ringing), that candidate is not chosen.
 The swarm does not tune with the planned start itself: on the nominal plant the
 planned feed-forward alone tracks to 7e-4 rad, so the swarm turns the feedback off
 (every kind, 40 x 30 swarms: ±20 % draws median 0.04-0.2 rad, unseen references
@@ -99,7 +107,7 @@ RECIPES = {
 }
 KIND_RECIPES = {("tracking", "pd"): ["--variation-weight", "0.0225"]}
 """Flags added to a scenario's recipe for one kind (see the module docstring)."""
-DEPLOYED_FEEDFORWARDS = {"tracking": ("flatness", "flatness+start")}
+DEPLOYED_FEEDFORWARDS = {"tracking": ("flatness", "flatness+start", "flatness+start+adaptive")}
 """Per scenario, the feed-forwards each seed's gains are scored with when shipped (default:
 the one they were tuned with); the lowest cost over seeds and these ships."""
 SELECTION_DRAWS = 4

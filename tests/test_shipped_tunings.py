@@ -184,12 +184,13 @@ def tracking():
             for kind in KINDS}
 
 
-# Known misses, measured (the closing figures of docs/deployable-control.md): tuned on
-# the nominal plant, the feed-forward believing it, T1 and PD lose accuracy under 20 %
-# error even with their integral action (median 8.2e-3 rad against 6e-3; IT2 5.3e-3).
+# Known misses, measured (docs/deployable-control.md): none today. With the feed-forward
+# fixed at the nominal model, T1 and PD missed the draws' median (8.7e-3 and 8.2e-3 rad
+# against 6e-3); with the adaptive feed-forward all three are at 3.4-3.5e-3. A kind
+# added to a set here is a miss, tested as one (strict xfail).
 ACCURACY_MISSES: set[str] = set()
 SENSOR_MISSES: set[str] = set()
-DRAW_MISSES = {"t1", "pd"}
+DRAW_MISSES: set[str] = set()
 UNSEEN_MISSES: set[str] = set()
 
 

@@ -12,7 +12,6 @@ from typing import Any
 import numba
 import numpy as np
 
-from flexjoint_mj.adaptation import Estimator
 from flexjoint_mj.closed_loop import DIVERGENCE_NORM
 from flexjoint_mj.metrics import MetricSettings, metric_arrays
 from flexjoint_mj.params import PlantParams
@@ -364,7 +363,9 @@ def _run_compiled(problem: Problem, record: bool, sum_caps: np.ndarray
     if sensing:
         _sensor_settings(sensors, problem.scenario.control_period_s, counts, settings)
     if problem.adaptive:
-        _adaptive_settings(problem, counts, settings)
+        counts[loop_kernels.C_ADAPTIVE] = 1
+        loop_kernels.write_adaptive_settings(problem.feedforward_model,
+                                             problem.scenario.control_period_s, settings)
     loop_kernels.kernel()(law.compiled, advance, law.mode, *inputs, handles, models, counts,
                           settings, sum_caps, record, out, flags, state, voltage, control,
                           sensed)
@@ -381,22 +382,6 @@ def _run_compiled(problem: Problem, record: bool, sum_caps: np.ndarray
         if sensing:
             records["sensed"] = sensed
     return records
-
-
-def _adaptive_settings(problem: Problem, counts: np.ndarray, settings: np.ndarray) -> None:
-    """Write the adaptive feed-forward's estimators into ``counts`` and ``settings``.
-
-    The numbers :class:`flexjoint_mj.adaptation.Estimator` starts from, computed by it.
-    """
-    estimator = Estimator(problem.feedforward_model, problem.scenario.control_period_s, 1)
-    counts[loop_kernels.C_ADAPTIVE] = 1
-    settings[loop_kernels.S_ADAPT_ALPHA] = estimator.alpha
-    settings[loop_kernels.S_ADAPT_NOISE_VAR] = estimator.noise_var
-    for joint, base in enumerate((loop_kernels.S_ADAPT_JOINT1, loop_kernels.S_ADAPT_JOINT2)):
-        for i in range(3):
-            settings[base + loop_kernels.A_NOMINAL + i] = estimator.nominal[joint, i]
-            settings[base + loop_kernels.A_PRIOR + i] = estimator.covariance[0, joint, i, i]
-        settings[base + loop_kernels.A_RATIO] = estimator.gear_ratio[joint]
 
 
 def _sensor_settings(sensors: SensorSettings, period_s: float, counts: np.ndarray,

@@ -48,12 +48,14 @@ import numpy as np
 from numba import njit, prange, types
 
 from flexjoint_mj import _kernel_cache
+from flexjoint_mj.adaptation import Estimator
 from flexjoint_mj.twin import advance as adv
 from flexjoint_mj.twin.advance import ADVANCE_TYPE, M_EVALUATIONS, M_STEP, N_MEMORY, S_PERIOD
 from flexjoint_mj.twin.law import LAW_TYPE
 from flexjoint_mj.twin.plant_kernels import _VLIM, N_STATE
 
-__all__ = ["simulate_runs", "kernel", "SIMULATE_RUNS_SIGNATURE"]
+__all__ = ["simulate_runs", "kernel", "SIMULATE_RUNS_SIGNATURE", "write_adaptive_settings",
+           "JointEstimators"]
 
 
 
@@ -128,6 +130,60 @@ def _with_integral(u0, integral, gain, error, added, period, control_limit, plan
     if not ((high and error > 0.0) or (low and error < 0.0)):
         integral = integral + period * gain * error
     return u, integral
+
+
+def write_adaptive_settings(model, period_s: float, settings: np.ndarray) -> None:
+    """Write the adaptive feed-forward's entries of ``settings`` (``S_ADAPT_*``).
+
+    The numbers :class:`flexjoint_mj.adaptation.Estimator` starts from, computed by it:
+    the filter's α, ν², and per joint the nominal ``(a, b, c)``, ``r`` and the prior
+    variances of the feed-forward's ``model`` (a :class:`~flexjoint_mj.params.PlantParams`).
+    """
+    estimator = Estimator(model, period_s, 1)
+    settings[S_ADAPT_ALPHA] = estimator.alpha
+    settings[S_ADAPT_NOISE_VAR] = estimator.noise_var
+    for joint, base in enumerate((S_ADAPT_JOINT1, S_ADAPT_JOINT2)):
+        for i in range(3):
+            settings[base + A_NOMINAL + i] = estimator.nominal[joint, i]
+            settings[base + A_PRIOR + i] = estimator.covariance[0, joint, i, i]
+        settings[base + A_RATIO] = estimator.gear_ratio[joint]
+
+
+class JointEstimators:
+    """Both joints' estimators of one run in the kernel's own compiled arithmetic.
+
+    What the per-step loop (:func:`flexjoint_mj.closed_loop.run`) calls, once per
+    control period, so that it runs the adaptive feed-forward as the compiled twin does
+    without numpy's per-call cost on arrays of two.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The feed-forward's model.
+    period_s : float
+        The control period, s.
+    """
+
+    def __init__(self, model, period_s: float) -> None:
+        self.period_s = float(period_s)
+        self.settings = np.zeros(N_SETTINGS)
+        write_adaptive_settings(model, self.period_s, self.settings)
+        self.memory = np.empty((2, N_ESTIMATOR))
+        _start_estimator(self.memory[0], self.settings, S_ADAPT_JOINT1)
+        _start_estimator(self.memory[1], self.settings, S_ADAPT_JOINT2)
+
+    def correction(self, sample: int, link, rotor, voltage) -> tuple[float, float]:
+        """Take measurement ``sample`` (both joints); return the corrections, V."""
+        period = self.period_s
+        return (_estimate(self.memory[0], self.settings, S_ADAPT_JOINT1, sample,
+                          float(link[0]), float(rotor[0]), float(voltage[0]), period),
+                _estimate(self.memory[1], self.settings, S_ADAPT_JOINT2, sample,
+                          float(link[1]), float(rotor[1]), float(voltage[1]), period))
+
+    @property
+    def estimate(self) -> np.ndarray:
+        """Both joints' current ``(a, b, c)``, ``(2, 3)``."""
+        return self.memory[:, E_THETA:E_THETA + 3].copy()
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", inline="always")
