@@ -94,7 +94,7 @@ class PDController:
         Output saturation, V (section 7: ±40 V).
     model : PlantParams
         Plant constants used by the gravity compensation.
-    feedforward : {"none", "flatness", "flatness+start"}
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         Reference feed-forward added to this controller's voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`).
     integral_gain : (float, float)

@@ -132,7 +132,7 @@ def resolve_controller(
         The scenario to run: picks the shipped tuning of the deployable set.
     tuning : {"deployable", "paper"}
         Which shipped set, when neither a file nor a preset is given.
-    feedforward : {"none", "flatness", "flatness+start"} or None
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`) or None
         Overrides the controller's own reference feed-forward (None keeps it).
 
     Returns

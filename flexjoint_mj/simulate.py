@@ -92,7 +92,9 @@ def build_parser() -> OneLineParser:
                         help="reference feed-forward, overriding the controller's own "
                              "(flatness: from the reference and the nominal model; "
                              "flatness+start: the same after a planned start from the "
-                             "scenario's initial state onto the reference)")
+                             "scenario's initial state onto the reference; +adaptive: "
+                             "corrected online by the motors' identified voltage "
+                             "equations)")
     add_loop_arguments(parser)
     parser.add_argument("--json", metavar="FILE", type=pathlib.Path,
                         help="write the results as JSON")

@@ -231,7 +231,8 @@ def build_parser() -> OneLineParser:
                         help="reference feed-forward of the tuned controller (default: "
                              "flatness with the deployable objective, none with the "
                              "paper's; flatness+start adds a planned start from the "
-                             "scenario's initial state onto the reference)")
+                             "scenario's initial state onto the reference, +adaptive the "
+                             "motors' voltage equations identified online)")
     parser.add_argument("--plants", metavar="N", type=int, default=0,
                         help="deployable objective: also run N plant draws with "
                              "parameter error (default 0)")

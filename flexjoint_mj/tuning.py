@@ -328,7 +328,7 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
         evaluates them as the kind's ``fast_options`` say (IT2: every interval
         reducer as the exact one, the same numbers without iterating); on MuJoCo the
         swarm evaluates them as given.
-    feedforward : {"none", "flatness", "flatness+start"}
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         The tuned controller's reference feed-forward (from the nominal model).
     params : PlantParams, optional
         The nominal plant; default the paper's. The objective's nudges and draws are

@@ -195,7 +195,7 @@ class FuzzyController:
         evaluate in one call.
     voltage_limit : float
         Motor voltage saturation, V (keyword; the paper's 40 V, section 7).
-    feedforward : {"none", "flatness", "flatness+start"}
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         Reference feed-forward added to this controller's voltage wherever it runs
         (keyword; :mod:`flexjoint_mj.feedforward`). Default ``"none"``, the paper's.
     integral_gain : (float, float)

@@ -156,7 +156,7 @@ def with_feedforward(controller: Any, mode: str) -> Any:
     controller : controller
         A controller whose class is a dataclass with a ``feedforward`` field (every
         kind of the package; :class:`flexjoint_mj.kinds.generic.JointLawController`).
-    mode : {"none", "flatness", "flatness+start"}
+    mode : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         The feed-forward.
 
     Returns

@@ -255,7 +255,7 @@ class JointLawController:
         copy.
     voltage_limit : float
         The controller's own saturation, V (default the paper's 40 V).
-    feedforward : {"none", "flatness", "flatness+start"}
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         Reference feed-forward added to its voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`); the parameter file carries it.
     integral_gain : (float, float)

@@ -36,7 +36,7 @@ class ControllerBatch:
         results keep. Stored as a read-only copy.
     voltage_limit : float
         The controllers' own saturation, V (default the paper's 40 V, section 7).
-    feedforward : {"none", "flatness", "flatness+start"}
+    feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         The reference feed-forward the controllers add (:mod:`flexjoint_mj.feedforward`).
     integral_gain : array_like, shape ``(2,)`` or ``(..., 2)``, optional
         The integral gains of both joints, V/(rad·s) (:mod:`flexjoint_mj.integral`), for
