@@ -111,8 +111,11 @@ def test_installed_wheel_simulates_from_another_directory(site, tmp_path):
     assert sorted(pathlib.Path(f).relative_to(tuned_dir).as_posix()
                   for f in found["tuned"]) == TUNING_FILES
 
+    # The PD: what is tested is the installed package, and its law compiles in a few
+    # seconds where the IT2's compiles in about 27 (no numba cache travels in a wheel).
     _run([sys.executable, "-m", "flexjoint_mj.simulate", "--scenario", "setpoint",
-          "--duration", "0.5", "--json", "out.json"], cwd=elsewhere, env=env)
+          "--controller", "pd", "--duration", "0.5", "--json", "out.json"], cwd=elsewhere,
+         env=env)
     record = json.loads((elsewhere / "out.json").read_text())
     assert record["plant"] == "mujoco"
     assert record["controller_source"].startswith("shipped ")
