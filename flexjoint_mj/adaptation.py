@@ -37,7 +37,8 @@ sample of ``t_j`` the controller sees, after any delay, paired with the voltage
    updates it with an equation error of variance ``ν²`` (``ν`` =
    :data:`EQUATION_NOISE_V`): ``g = Pφ / (ν² + φᵀPφ)``, ``θ ← θ + g (y - φᵀθ)``,
    ``P ← P - g (Pφ)ᵀ``;
-4. the feed-forward's correction for the next voltage (from ``j = 2``):
+4. the feed-forward's correction for the next voltage (zero while the estimate is the
+   prior, so until ``j = 3``):
    ``Δu = (b̂ - b_0) s_j + (ĉ - c_0) δ_j``, the back-EMF and spring-current terms the
    nominal model got wrong, at the speed and deflection the arm has. ``â`` is
    identified (it keeps the others unbiased) but not fed forward: it is ill-determined
@@ -76,7 +77,9 @@ the rotor's electromechanical corner (about 34 Hz) and the quantisation's noise.
 
 EQUATION_NOISE_V = 10.0
 """``ν``, the standard deviation assumed of the filtered equation's error, V. It sets how
-fast the estimate leaves the prior: about 0.1 s of a move at link speed 0.5 rad/s."""
+fast the estimate leaves the prior: at a link speed of 0.5 rad/s (25 rad/s at the
+rotor) each period adds ``25² / ν² ≈ 6`` to the information on ``b``, whose prior holds
+``1 / (σ b_0)² ≈ 160``, so the data outweigh the prior after about 25 ms of a move."""
 
 PRIOR_SPREAD = 0.3
 """``σ``, the prior's standard deviation relative to each nominal coefficient."""
