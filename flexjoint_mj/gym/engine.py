@@ -123,6 +123,7 @@ class EnvBatch:
         self.noise_seeds = np.full(n, -1, dtype=np.int64)
 
         self.integrator = resolve_integrator(settings.integrator, [self.nominal.coulomb_eps])
+        self.parallel = bool(parallel)
         self.threads = numba.config.NUMBA_NUM_THREADS if parallel else 1
         self.kernel = kn.step_kernel(parallel)
         self.plants: list[PlantParams] = [self.nominal] * n
@@ -147,24 +148,18 @@ class EnvBatch:
     # -- set-up ----------------------------------------------------------------------
 
     def _setup_plant(self) -> None:
-        from flexjoint_mj.twin import plant_kernels
-
-        name = {"ark": "ark_advance", "rk4": "rk4_advance"}[self.integrator]
         if self.settings.engine == "twin":
-            self.advance = getattr(plant_kernels, name)
             self.mujoco = None
             self.handles = np.zeros((self.threads, 1, 0), dtype=np.intp)
             self.models = np.zeros(self.count, dtype=np.int64)
-            self.work = np.zeros((self.threads, 1, 1))
+            self.work_shape = np.array([1, 1], dtype=np.int64)
         else:
             from flexjoint_mj.plant import stage_kernels
 
-            self.advance = getattr(stage_kernels, name)
             self.mujoco = _MujocoModels(self.settings.rotor_mount, self.threads)
             self.models = self.mujoco.indices(self.plants)
             self.handles = self.mujoco.handles
-            self.work = np.zeros((self.threads,) + stage_kernels.work_shape(self.mujoco.nv))
-        self.advance.compile(adv.ADVANCE_SIGNATURE)
+            self.work_shape = np.array(stage_kernels.work_shape(self.mujoco.nv), dtype=np.int64)
 
     def _ints(self) -> np.ndarray:
         settings, sensors = self.settings, self.settings.sensors
@@ -177,6 +172,7 @@ class EnvBatch:
         ints[kn.I_SPEED_FILTER] = int(sensors.speed_cutoff_hz is not None)
         ints[kn.I_FEEDFORWARD] = int(bool(settings.feedforward))
         ints[kn.I_NOISE_ROWS] = self.noise_rows
+        ints[kn.I_ADVANCE] = kn.ADVANCES.index(f"{self.settings.engine}-{self.integrator}")
         return ints
 
     def _floats(self) -> np.ndarray:
@@ -256,8 +252,18 @@ class EnvBatch:
                 self._draw(indices)
         if self.noisy:
             self._refill()
-        self.kernel(self.advance, self.memory, self.x0, self.plant_rows, self.handles,
-                    self.models, self.work, self.sample, reset, self.action, self.disturbance,
+        # Blocks are handed to the threads one at a time, not half to each: a thread that
+        # the machine's other work delays then takes fewer of them.
+        previous = numba.set_parallel_chunksize(1) if self.parallel else None
+        try:
+            self._call(reset)
+        finally:
+            if previous is not None:
+                numba.set_parallel_chunksize(previous)
+
+    def _call(self, reset: np.ndarray) -> None:
+        self.kernel(self.memory, self.x0, self.plant_rows, self.handles,
+                    self.models, self.work_shape, self.sample, reset, self.action, self.disturbance,
                     self.reference, self.feedforward, self.noise, self.noise_start, self.filters,
                     self.line, self.figures, self.ints, self.floats, self.obs, self.reward,
                     self.flags, self.applied)

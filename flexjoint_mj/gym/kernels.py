@@ -7,8 +7,10 @@ coming from outside (the action) instead of a compiled law. A call either resets
 environment (its state, sensors, delay line and figures) or steps it one period, and
 writes its observation, reward and flags in place: no Python runs per environment.
 
-The plant is a compiled *advance* (:mod:`flexjoint_mj.twin.advance`) passed as a
-first-class function, the reduced model's or MuJoCo's, so one cached kernel serves both.
+The plant is a compiled *advance* (:mod:`flexjoint_mj.twin.advance`), the reduced
+model's or MuJoCo's, chosen by a setting: called directly, not as a first-class function
+argument, whose conversion at every call (tens of µs) would cost more than a period of
+one environment.
 
 Timing (sample ``k`` at ``t_k = k·T``): the observation of sample ``k`` carries the
 measurement of ``t_{k-n}`` (``n`` the delay in periods; the first one while ``k < n``)
@@ -25,8 +27,10 @@ import numpy as np
 from numba import njit, prange, types
 
 from flexjoint_mj import _kernel_cache
+from flexjoint_mj.plant import stage_kernels
 from flexjoint_mj.twin import advance as adv
-from flexjoint_mj.twin.advance import ADVANCE_TYPE, M_STEP, N_MEMORY
+from flexjoint_mj.twin import plant_kernels
+from flexjoint_mj.twin.advance import M_STEP, N_MEMORY
 from flexjoint_mj.twin.plant_kernels import _VLIM, N_STATE
 
 __all__ = ["step_kernel", "STEP_SIGNATURE", "OBSERVATION_SIZE", "N_FLOAT_SETTINGS",
@@ -34,9 +38,11 @@ __all__ = ["step_kernel", "STEP_SIGNATURE", "OBSERVATION_SIZE", "N_FLOAT_SETTING
 
 # Integer settings (ints): the delay in periods, the run's periods N, whether sensors
 # are read, link and rotor angles quantised, the link speed estimated, the observation
-# carries the feed-forward, the noise buffer's rows.
+# carries the feed-forward, the noise buffer's rows, which advance (ADVANCES) runs.
 (I_DELAY, I_STEPS, I_SENSORS, I_LINK_COUNTS, I_MOTOR_COUNTS, I_SPEED_FILTER, I_FEEDFORWARD,
- I_NOISE_ROWS, N_INT_SETTINGS) = range(9)
+ I_NOISE_ROWS, I_ADVANCE, N_INT_SETTINGS) = range(10)
+# The plant's advance (ints[I_ADVANCE]): the twin's adaptive scheme or RK4, MuJoCo's.
+ADVANCES = ("twin-ark", "twin-rk4", "mujoco-ark", "mujoco-rk4")
 # Float settings (floats): the plant advance's own first (adv.N_SETTINGS), then the
 # sensors' count steps (rad) and filter α, the divergence bound on the state's norm,
 # the limits on link angles (rad), link speeds (rad/s) and currents (A), and the
@@ -67,15 +73,14 @@ def _quantised(angle, step):
     return step * np.rint(angle / step)
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
-def _read(i, k, memory, noise, noise_start, filters, line, ints, floats):
-    """Read the sensors at sample ``k`` and push the reading into the delay line.
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _read(i, k, x, noise, noise_start, filters, line, ints, floats):
+    """Read the sensors at sample ``k`` of the state ``x`` into environment i's delay line.
 
     :class:`flexjoint_mj.sensors.SensorReader`'s arithmetic, as the loop kernel has it;
     ideal sensors push the true state. Sample 0 fills the whole line.
     """
     depth = ints[I_DELAY] + 1
-    x = memory[i]
     m1, m2, r1, r2, d1, d2 = x[0], x[1], x[2], x[3], x[4], x[5]
     if ints[I_SENSORS] != 0:
         if noise.shape[1] > 0:
@@ -87,114 +92,145 @@ def _read(i, k, memory, noise, noise_start, filters, line, ints, floats):
         if ints[I_MOTOR_COUNTS] != 0:
             r1, r2 = _quantised(r1, floats[F_MOTOR_STEP]), _quantised(r2, floats[F_MOTOR_STEP])
         if ints[I_SPEED_FILTER] != 0:
-            f = filters[i]
             if k == 0:
-                f[0], f[1], f[2], f[3] = m1, m2, 0.0, 0.0
+                filters[i, 0], filters[i, 1], filters[i, 2], filters[i, 3] = m1, m2, 0.0, 0.0
             alpha, period = floats[F_ALPHA], floats[adv.S_PERIOD]
-            f[2] = alpha * f[2] + (1.0 - alpha) * (m1 - f[0]) / period
-            f[3] = alpha * f[3] + (1.0 - alpha) * (m2 - f[1]) / period
-            f[0], f[1] = m1, m2
-            d1, d2 = f[2], f[3]
+            filters[i, 2] = alpha * filters[i, 2] + (1.0 - alpha) * (m1 - filters[i, 0]) / period
+            filters[i, 3] = alpha * filters[i, 3] + (1.0 - alpha) * (m2 - filters[i, 1]) / period
+            filters[i, 0], filters[i, 1] = m1, m2
+            d1, d2 = filters[i, 2], filters[i, 3]
     first, last = (0, depth - 1) if k == 0 else (k % depth, k % depth)
     for s in range(first, last + 1):
         line[i, s, 0], line[i, s, 1], line[i, s, 2] = m1, m2, r1
         line[i, s, 3], line[i, s, 4], line[i, s, 5] = r2, d1, d2
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
 def _observe(i, k, line, reference, feedforward, ints, floats, obs):
     """Write environment i's observation of sample ``k`` (the delayed measurement)."""
     seen = (k + 1) % (ints[I_DELAY] + 1)
-    o = obs[i]
-    o[0] = k * floats[adv.S_PERIOD]
+    obs[i, 0] = k * floats[adv.S_PERIOD]
     for c in range(6):
-        o[1 + c] = line[i, seen, c]
+        obs[i, 1 + c] = line[i, seen, c]
     for c in range(6):
-        o[7 + c] = reference[k, c]
+        obs[i, 7 + c] = reference[k, c]
     if ints[I_FEEDFORWARD] != 0:
-        o[O_FEEDFORWARD], o[O_FEEDFORWARD + 1] = feedforward[k, 0], feedforward[k, 1]
+        obs[i, O_FEEDFORWARD] = feedforward[k, 0]
+        obs[i, O_FEEDFORWARD + 1] = feedforward[k, 1]
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
-def _error_figures(i, k, memory, reference, figures):
-    """Add sample k's tracking error of the true state to environment i's figures."""
-    e1 = reference[k, 0] - memory[i, 0]
-    e2 = reference[k, 1] - memory[i, 1]
-    g = figures[i]
-    g[G_ERROR_SUM] += math.sqrt(e1 * e1 + e2 * e2)
-    g[G_MAX1] = max(g[G_MAX1], abs(e1))
-    g[G_MAX2] = max(g[G_MAX2], abs(e2))
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _error_figures(i, k, x, reference, figures):
+    """Add sample k's tracking error of the true state ``x`` to environment i's figures."""
+    e1 = reference[k, 0] - x[0]
+    e2 = reference[k, 1] - x[1]
+    figures[i, G_ERROR_SUM] += math.sqrt(e1 * e1 + e2 * e2)
+    figures[i, G_MAX1] = max(figures[i, G_MAX1], abs(e1))
+    figures[i, G_MAX2] = max(figures[i, G_MAX2], abs(e2))
     return e1, e2
 
 
+@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+def _advance(which, memory, u1, u2, p, settings, handle, work):
+    """Run the plant advance ``ADVANCES[which]`` over one period (twin/advance.py)."""
+    if which == 0:
+        return plant_kernels.ark_advance(memory, u1, u2, p, settings, handle, work)
+    if which == 1:
+        return plant_kernels.rk4_advance(memory, u1, u2, p, settings, handle, work)
+    if which == 2:
+        return stage_kernels.ark_advance(memory, u1, u2, p, settings, handle, work)
+    return stage_kernels.rk4_advance(memory, u1, u2, p, settings, handle, work)
+
+
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _one(i, thread, advance, memory, x0, plants, handles, models, work, sample, reset, action,
-         disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
-         ints, floats, obs, reward, flags, applied):
-    """Reset or step environment i (see :func:`step_envs`)."""
+def _block(first, last, thread, memory, x0, plants, handles, models, work_shape,
+           sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
+           filters, line, figures, ints, floats, obs, reward, flags, applied):
+    """Reset or step environments ``first .. last - 1`` (see :func:`step_envs`).
+
+    Each environment's plant memory, plant row and handle are copied into arrays of this
+    call: views of the shared arrays would count references on them atomically, which two
+    threads stepping neighbouring environments contend for.
+    """
     period = floats[adv.S_PERIOD]
-    if reset[i]:
-        for c in range(N_MEMORY):
-            memory[i, c] = 0.0
-        for c in range(N_STATE):
-            memory[i, c] = x0[i, c]
-        memory[i, M_STEP] = period
-        for c in range(N_FIGURES):
-            figures[i, c] = 0.0
-        sample[i] = 0
-        _read(i, 0, memory, noise, noise_start, filters, line, ints, floats)
-        _observe(i, 0, line, reference, feedforward, ints, floats, obs)
-        _error_figures(i, 0, memory, reference, figures)
-        reward[i] = 0.0
-        flags[i, 0], flags[i, 1] = False, False
-        applied[i, 0], applied[i, 1] = 0.0, 0.0
-        return
-    k = sample[i]
-    if k >= ints[I_STEPS] or flags[i, 0]:
-        return  # an episode that has ended stays as it is until it is reset
-    p = plants[i]
-    limit = p[_VLIM]
-    g = figures[i]
-    w1 = action[i, 0] + disturbance[k, 0]
-    w2 = action[i, 1] + disturbance[k, 1]
-    v1, v2 = _saturate(w1, limit), _saturate(w2, limit)
-    if v1 != w1 or v2 != w2:
-        g[G_CLIPPED] += 1.0
-    change1, change2 = 0.0, 0.0
-    if k > 0:
-        change1, change2 = v1 - g[G_LAST1], v2 - g[G_LAST2]
-        g[G_TV1] += abs(change1)
-        g[G_TV2] += abs(change2)
-    g[G_LAST1], g[G_LAST2] = v1, v2
-    applied[i, 0], applied[i, 1] = v1, v2
-    advance(memory[i], v1, v2, p, floats[0:adv.N_SETTINGS], handles[thread, models[i]],
-            work[thread])
-    k += 1
-    sample[i] = k
-    x = memory[i]
-    norm_sq = 0.0
-    for c in range(N_STATE):
-        norm_sq += x[c] * x[c]
+    steps = ints[I_STEPS]
+    x = np.empty(N_MEMORY)
+    p = np.empty(plants.shape[1])
+    settings = np.empty(adv.N_SETTINGS)
+    for c in range(adv.N_SETTINGS):
+        settings[c] = floats[c]
+    handle = np.empty(handles.shape[2], dtype=np.intp)
+    loaded = -1  # the model whose handle is in `handle`
+    work = np.empty((work_shape[0], work_shape[1]))
     bound = floats[F_BOUND]
     angle, speed, current = floats[F_ANGLE_LIMIT], floats[F_SPEED_LIMIT], floats[F_CURRENT_LIMIT]
-    # NaN fails every comparison, so `not (... < ...)` also catches a non-finite state.
-    diverged = not (norm_sq < bound * bound and abs(x[0]) < angle and abs(x[1]) < angle
-                    and abs(x[4]) < speed and abs(x[5]) < speed and abs(x[8]) < current
-                    and abs(x[9]) < current)
-    if math.isfinite(norm_sq):
-        e1, e2 = _error_figures(i, k, memory, reference, figures)
-        _read(i, k, memory, noise, noise_start, filters, line, ints, floats)
-        _observe(i, k, line, reference, feedforward, ints, floats, obs)
-    else:
-        # A non-finite state leaves the last (finite) observation as it was; its error
-        # counts as the angle limit on both joints, the MRSE as infinite.
-        e1, e2 = angle, angle
-        g[G_ERROR_SUM] = math.inf
-    reward[i] = -(floats[F_W_ERROR] * (e1 * e1 + e2 * e2)
-                  + floats[F_W_EFFORT] * (v1 * v1 + v2 * v2)
-                  + floats[F_W_VARIATION] * (change1 * change1 + change2 * change2))
-    flags[i, 0] = diverged
-    flags[i, 1] = (not diverged) and k >= ints[I_STEPS]
+    for i in range(first, last):
+        if reset[i]:
+            for c in range(N_MEMORY):
+                memory[i, c] = 0.0
+            for c in range(N_STATE):
+                memory[i, c] = x0[i, c]
+            memory[i, M_STEP] = period
+            for c in range(N_FIGURES):
+                figures[i, c] = 0.0
+            sample[i] = 0
+            _read(i, 0, x0[i], noise, noise_start, filters, line, ints, floats)
+            _observe(i, 0, line, reference, feedforward, ints, floats, obs)
+            _error_figures(i, 0, x0[i], reference, figures)
+            reward[i] = 0.0
+            flags[i, 0], flags[i, 1] = False, False
+            applied[i, 0], applied[i, 1] = 0.0, 0.0
+            continue
+        k = sample[i]
+        if k >= steps or flags[i, 0]:
+            continue  # an episode that has ended stays as it is until it is reset
+        for c in range(plants.shape[1]):
+            p[c] = plants[i, c]
+        if models[i] != loaded:
+            loaded = models[i]
+            for c in range(handles.shape[2]):
+                handle[c] = handles[thread, loaded, c]
+        limit = p[_VLIM]
+        w1 = action[i, 0] + disturbance[k, 0]
+        w2 = action[i, 1] + disturbance[k, 1]
+        v1, v2 = _saturate(w1, limit), _saturate(w2, limit)
+        if v1 != w1 or v2 != w2:
+            figures[i, G_CLIPPED] += 1.0
+        change1, change2 = 0.0, 0.0
+        if k > 0:
+            change1, change2 = v1 - figures[i, G_LAST1], v2 - figures[i, G_LAST2]
+            figures[i, G_TV1] += abs(change1)
+            figures[i, G_TV2] += abs(change2)
+        figures[i, G_LAST1], figures[i, G_LAST2] = v1, v2
+        applied[i, 0], applied[i, 1] = v1, v2
+        for c in range(N_MEMORY):
+            x[c] = memory[i, c]
+        _advance(ints[I_ADVANCE], x, v1, v2, p, settings, handle, work)
+        for c in range(N_MEMORY):
+            memory[i, c] = x[c]
+        k += 1
+        sample[i] = k
+        norm_sq = 0.0
+        for c in range(N_STATE):
+            norm_sq += x[c] * x[c]
+        # NaN fails every comparison, so `not (... < ...)` also catches a non-finite state.
+        diverged = not (norm_sq < bound * bound and abs(x[0]) < angle and abs(x[1]) < angle
+                        and abs(x[4]) < speed and abs(x[5]) < speed and abs(x[8]) < current
+                        and abs(x[9]) < current)
+        if math.isfinite(norm_sq):
+            e1, e2 = _error_figures(i, k, x, reference, figures)
+            _read(i, k, x, noise, noise_start, filters, line, ints, floats)
+            _observe(i, k, line, reference, feedforward, ints, floats, obs)
+        else:
+            # A non-finite state leaves the last (finite) observation as it was; its error
+            # counts as the angle limit on both joints, the MRSE as infinite.
+            e1, e2 = angle, angle
+            figures[i, G_ERROR_SUM] = math.inf
+        reward[i] = -(floats[F_W_ERROR] * (e1 * e1 + e2 * e2)
+                      + floats[F_W_EFFORT] * (v1 * v1 + v2 * v2)
+                      + floats[F_W_VARIATION] * (change1 * change1 + change2 * change2))
+        flags[i, 0] = diverged
+        flags[i, 1] = (not diverged) and k >= steps
 
 
 _F1 = types.float64[::1]
@@ -204,25 +240,28 @@ _I1 = types.int64[::1]
 _B1 = types.boolean[::1]
 _B2 = types.boolean[:, ::1]
 STEP_SIGNATURE = types.void(
-    ADVANCE_TYPE, _F2, _F2, _F2, types.intp[:, :, ::1], _I1, _F3,  # advance .. work
+    _F2, _F2, _F2, types.intp[:, :, ::1], _I1, _I1,  # memory .. work_shape
     _I1, _B1, _F2,  # sample, reset, action
     _F2, _F2, _F2,  # disturbance, reference, feedforward
     _F3, _I1, _F2, _F3, _F2,  # noise, noise_start, filters, line, figures
     _I1, _F1,  # ints, floats
     _F2, _F1, _B2, _F2)  # obs, reward, flags, applied
-"""The kernels' one signature (the advance travels as a typed function pointer)."""
+"""The kernels' one signature."""
+
+
+BLOCK = 32
+"""Environments per parallel task: enough to spread the copies' set-up, few enough to
+balance two threads over a batch whose environments differ in work."""
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def step_envs(advance, memory, x0, plants, handles, models, work, sample, reset, action,
+def step_envs(memory, x0, plants, handles, models, work_shape, sample, reset, action,
               disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
               ints, floats, obs, reward, flags, applied):
     """Reset (where ``reset``) or step every environment one period, in parallel.
 
     Parameters
     ----------
-    advance : first-class function of :data:`~flexjoint_mj.twin.advance.ADVANCE_SIGNATURE`
-        The plant: integrates one control period.
     memory : float64[N, N_MEMORY]
         Each environment's plant memory (the state first).
     x0 : float64[N, 10]
@@ -233,8 +272,8 @@ def step_envs(advance, memory, x0, plants, handles, models, work, sample, reset,
         The advance's handle per worker thread and distinct plant (``K = 0``: the twin).
     models : int64[N]
         Each environment's plant index into the second axis of ``handles``.
-    work : float64[T, rows, cols]
-        The advance's scratch per worker thread.
+    work_shape : int64[2]
+        The advance's scratch shape.
     sample : int64[N]
         Each environment's current sample ``k``; advanced in place.
     reset : bool[N]
@@ -266,40 +305,41 @@ def step_envs(advance, memory, x0, plants, handles, models, work, sample, reset,
     applied : float64[N, 2]
         Receives the voltage applied over the period, V (0 on reset).
     """
-    for i in prange(memory.shape[0]):
-        _one(i, numba.get_thread_id(), advance, memory, x0, plants, handles, models, work,
-             sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
-             filters, line, figures, ints, floats, obs, reward, flags, applied)
+    count = memory.shape[0]
+    for block in prange((count + BLOCK - 1) // BLOCK):
+        _block(block * BLOCK, min(count, (block + 1) * BLOCK), numba.get_thread_id(),
+               memory, x0, plants, handles, models, work_shape, sample, reset, action,
+               disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
+               ints, floats, obs, reward, flags, applied)
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
-def step_envs_serial(advance, memory, x0, plants, handles, models, work, sample, reset, action,
-                     disturbance, reference, feedforward, noise, noise_start, filters, line,
-                     figures, ints, floats, obs, reward, flags, applied):
+def step_envs_serial(memory, x0, plants, handles, models, work_shape, sample, reset,
+                     action, disturbance, reference, feedforward, noise, noise_start, filters,
+                     line, figures, ints, floats, obs, reward, flags, applied):
     """:func:`step_envs` in the calling thread (one environment: no thread pool to wake)."""
-    for i in range(memory.shape[0]):
-        _one(i, 0, advance, memory, x0, plants, handles, models, work, sample, reset, action,
-             disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
-             ints, floats, obs, reward, flags, applied)
+    _block(0, memory.shape[0], 0, memory, x0, plants, handles, models, work_shape,
+           sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
+           filters, line, figures, ints, floats, obs, reward, flags, applied)
 
 
-_compiled = False
+_compiled: set = set()
 
 
 def step_kernel(parallel: bool):
     """Return :func:`step_envs` (or its serial twin) compiled for :data:`STEP_SIGNATURE`.
 
-    Compiled (or loaded from numba's cache) on first use, not on import; further
-    compilation is then disabled so that each plant's advance converts to the function
-    type instead of specialising the kernel.
+    Compiled (or loaded from numba's cache) on first use, not on import, and only the
+    one asked for: the single environment needs the serial kernel alone.
     """
-    global _compiled
     if not _compiled:
-        _kernel_cache.drop_stale((step_envs, step_envs_serial, _one, _read),
-                                 ("flexjoint_mj.twin.advance", "flexjoint_mj.twin.plant_kernels"),
+        _kernel_cache.drop_stale((step_envs, step_envs_serial, _block),
+                                 ("flexjoint_mj.twin.advance", "flexjoint_mj.twin.plant_kernels",
+                                  "flexjoint_mj.plant.stage_kernels", "flexjoint_mj.integration"),
                                  "gym_kernels.dependencies.sha256")
-        for kernel in (step_envs, step_envs_serial):
-            kernel.compile(STEP_SIGNATURE)
-            kernel.disable_compile()
-        _compiled = True
-    return step_envs if parallel else step_envs_serial
+    kernel = step_envs if parallel else step_envs_serial
+    if kernel not in _compiled:
+        kernel.compile(STEP_SIGNATURE)
+        kernel.disable_compile()
+        _compiled.add(kernel)
+    return kernel
