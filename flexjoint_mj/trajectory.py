@@ -151,8 +151,25 @@ class Trajectory:
         """Return the number of control periods ``N``."""
         return self.time_s.shape[0] - 1
 
+    def run_channels(self) -> dict[str, np.ndarray]:
+        """Return the run-file channels: what an identification of the arm reads.
+
+        Returns
+        -------
+        dict of str to ndarray
+            ``q_measured`` and ``qm_measured``, ``(N + 1, 2)``: the link and rotor
+            angles as the sensors gave them, before any delay (the true angles with
+            ideal sensors), rad; ``current``, ``(N + 1, 2)``: the armature currents,
+            A (the plant's, as an ideal current sensor reads them).
+        """
+        read = self.state[:, 0:4] if self.sensed is None else self.sensed[:, 0:4]
+        return {"q_measured": read[:, 0:2], "qm_measured": read[:, 2:4],
+                "current": self.state[:, 8:10]}
+
     def _arrays(self) -> dict[str, np.ndarray]:
         arrays = {name: getattr(self, name) for name in _ARRAY_FIELDS}
+        # Derived, so not read back by load(): the run-file channels.
+        arrays.update(self.run_channels())
         if self.fuzzy_inputs is not None:
             arrays["fuzzy_inputs"] = self.fuzzy_inputs
         if self.sensed is not None:
@@ -173,8 +190,10 @@ class Trajectory:
         ``.npz`` keeps every array exactly and is read back by :func:`load`.
         ``.csv`` writes one row per sample with a header row of column names
         (``time_s``, ``q_ref1`` ..., the state names, ``measured_q1`` ...,
-        ``voltage1`` ..., ``controller_voltage1`` ..., and the fuzzy inputs
-        ``x1_joint1, x2_joint1, x1_joint2, x2_joint2`` when present), preceded by
+        ``voltage1`` ..., ``controller_voltage1`` ..., the fuzzy inputs
+        ``x1_joint1, x2_joint1, x1_joint2, x2_joint2`` and the sensed values when
+        present, then the run-file channels ``q_measured1, q_measured2, qm_measured1,
+        qm_measured2, current1, current2``, :meth:`run_channels`), preceded by
         one comment line ``# {json}`` holding the scenario, the divergence flag and
         ``meta``. Both writes are atomic.
 
@@ -225,6 +244,10 @@ class Trajectory:
             names += ["sensed_q1", "sensed_q2", "sensed_qm1", "sensed_qm2", "sensed_dq1",
                       "sensed_dq2"]
             parts.append(self.sensed)
+        channels = self.run_channels()
+        names += ["q_measured1", "q_measured2", "qm_measured1", "qm_measured2", "current1",
+                  "current2"]
+        parts += [channels["q_measured"], channels["qm_measured"], channels["current"]]
         return names, np.hstack(parts)
 
     @classmethod
