@@ -108,16 +108,35 @@ def run_command(body: Callable[[], int], prog: str) -> int:
         return fail(prog, f"cannot write: {error}", EXIT_FAILURE)
 
 
+def _is_scenario(name: str) -> bool:
+    """Whether ``name`` is a registered scenario or names a scenario file (``.json``)."""
+    from flexjoint_mj.scenarios import scenario_names
+
+    return name in scenario_names() or name.lower().endswith(".json")
+
+
+def _scenario_choice(text: str) -> str:
+    """One ``--scenario`` value: a registered name or a scenario file (``.json``)."""
+    from flexjoint_mj.scenarios import scenario_names
+
+    name = text.strip()
+    if not _is_scenario(name):
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {name!r} (choose from {', '.join(scenario_names())}, or give a "
+            "scenario file FILE.json)")
+    return name
+
+
 def _scenario_names(text: str) -> tuple[str, ...]:
     from flexjoint_mj.scenarios import scenario_names
 
     names = tuple(name.strip() for name in text.split(","))
     known = scenario_names()
     for name in names:
-        if name not in known:
+        if not _is_scenario(name):
             raise argparse.ArgumentTypeError(
                 f"unknown scenario {name!r} (choose from {', '.join(known)}, or several "
-                "separated by commas)")
+                "separated by commas, or scenario files FILE.json)")
     if len(set(names)) != len(names):
         raise argparse.ArgumentTypeError(f"{text!r} names a scenario twice")
     return names
@@ -143,15 +162,17 @@ def add_loop_arguments(parser: argparse.ArgumentParser, *, default_scenario: str
             "--scenario", metavar="NAME[,NAME...]", type=_scenario_names,
             default=(default_scenario,) if default_scenario else None,
             required=default_scenario is None,
-            help=f"scenario(s) whose cost is minimised, of {', '.join(scenario_names())}"
-                 + (f" (default {default_scenario})" if default_scenario else ""),
+            help=f"scenario(s) whose cost is minimised, of {', '.join(scenario_names())} or "
+                 "scenario files FILE.json" + (f" (default {default_scenario})"
+                                               if default_scenario else ""),
         )
     else:
         parser.add_argument(
-            "--scenario", choices=scenario_names(), default=default_scenario,
-            required=default_scenario is None,
-            help="scenario to run" + (f" (default {default_scenario})"
-                                      if default_scenario else ""),
+            "--scenario", metavar="NAME|FILE.json", type=_scenario_choice,
+            default=default_scenario, required=default_scenario is None,
+            help=f"scenario to run, of {', '.join(scenario_names())}, or a scenario file "
+                 "(identify --design writes them)" + (f" (default {default_scenario})"
+                                                      if default_scenario else ""),
         )
     parser.add_argument(
         "--start", choices=STARTS, default=None,
@@ -231,13 +252,17 @@ class LoopSettings:
 
 def loop_settings(args: argparse.Namespace) -> LoopSettings:
     """Validate the loop flags and return the settings; ``ValueError`` names the flag."""
-    from flexjoint_mj.scenarios import get_scenario, with_duration, with_start
+    from flexjoint_mj.scenario_files import resolve_scenario
+    from flexjoint_mj.scenarios import with_duration, with_start
     from flexjoint_mj.signals import Disturbance
 
     names = (args.scenario,) if isinstance(args.scenario, str) else tuple(args.scenario)
     scenarios = []
     for name in names:
-        scenario = get_scenario(name)
+        try:
+            scenario = resolve_scenario(name)
+        except ValueError as error:
+            raise CommandError(f"--scenario: {error}") from None
         if args.duration is not None:
             try:
                 scenario = with_duration(scenario, args.duration)
@@ -253,8 +278,40 @@ def loop_settings(args: argparse.Namespace) -> LoopSettings:
     if not math.isfinite(args.disturbance):
         raise CommandError(f"--disturbance {args.disturbance}: must be a finite voltage")
     disturbance = Disturbance(args.disturbance) if args.disturbance != 0.0 else None
+    disturbance = _with_scenario_voltage(scenarios, disturbance)
     return LoopSettings(scenarios=tuple(scenarios), disturbance=disturbance,
                         delay_s=float(args.delay))
+
+
+@dataclasses.dataclass(frozen=True)
+class _AddedVoltage:
+    """A scenario file's open-loop voltages plus the pulse disturbance, if any."""
+
+    scenario_voltage: object
+    pulses: object | None
+
+    @property
+    def amplitude_v(self) -> float:
+        return 0.0 if self.pulses is None else self.pulses.amplitude_v
+
+    def voltage(self, t):
+        added = self.scenario_voltage.voltage(t)
+        return added if self.pulses is None else added + self.pulses.voltage(t)
+
+    def to_dict(self) -> dict:
+        return {"scenario_voltage": True,
+                "pulses": None if self.pulses is None else self.pulses.to_dict()}
+
+
+def _with_scenario_voltage(scenarios: list, disturbance):
+    """Join an open-loop scenario file's voltages to the disturbance (one scenario only)."""
+    driven = [s for s in scenarios if getattr(s, "input_voltage", None) is not None]
+    if not driven:
+        return disturbance
+    if len(scenarios) > 1:
+        raise CommandError(f"--scenario: {driven[0].name} drives the motors open loop; run it "
+                           "alone, not beside other scenarios")
+    return _AddedVoltage(driven[0].input_voltage, disturbance)
 
 
 def add_plant_arguments(parser: argparse.ArgumentParser, *, rotor_mount: bool = True) -> None:

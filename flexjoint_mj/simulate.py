@@ -332,7 +332,9 @@ def _main(args) -> int:
         raise CommandError(f"--rotor-mount {args.rotor_mount} (rotor 2 on link 1) is a MuJoCo "
                            f"model; the {args.plant} plant is the reduced one: use "
                            "--plant mujoco")
-    planned = _resolve_runs(args, settings.scenario.name)
+    # A scenario file names the scenario whose shipped tunings its experiment uses.
+    planned = _resolve_runs(args, getattr(settings.scenario, "tuned_for", None)
+                            or settings.scenario.name)
     label = "both" if len(planned) > 1 else planned[0][0]
     asked = _output_paths(args, settings.scenario.name, label)
     _check_size(args, settings, len(planned), asked)
