@@ -152,7 +152,7 @@ def _design(args) -> int:
     print(f"information matrix condition number {design.condition_number:.3g}; expected 95 % "
           "half-widths (white measurement at the encoders' resolution):")
     for label, half in zip(design.labels, design.half_width, strict=True):
-        print(f"  {label:<14} ±{half:.2%}")
+        print(f"  {label:<14} ±{100.0 * half:.2g} %")
     print(f"wrote {args.design} ({wall:.1f} s); run it with: python -m flexjoint_mj.simulate "
           f"--scenario {args.design} --controller {design.scenario.meta['controller']} "
           f"--sensors {sensors.name} --save RUN.npz")

@@ -74,7 +74,9 @@ class DesignSettings:
     duration_s: float = 30.0  # s
     q_low_rad: tuple[float, float] = (-1.2, -0.6)  # rad: link 1 below the horizontal
     q_high_rad: tuple[float, float] = (-0.2, 0.6)  # rad
-    speed_rad_s: float = 0.16  # rad/s per component: peaks near 1 rad/s for six
+    # rad/s per component: the largest that keeps the tracking PD's voltages within 80 %
+    # of the limit on the paper's plant (0.16 rad/s needed four amplitude trials).
+    speed_rad_s: float = 0.066
     voltage_fraction: float = 0.8
     fade_s: float = 1.0  # s
     controller: str = "pd"
