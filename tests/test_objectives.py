@@ -147,11 +147,16 @@ def test_the_deployable_objective_ranks_a_chaotic_paper_pick_below_a_stable_loop
 
     The fixture is the IT2 controller that the paper's procedure (MRSE alone) picked on
     the tracking scenario with the first releases' 0.5 ms RK4 (its ``meta`` says how):
-    its swarm saw 0.0089 rad, far better than the paper procedure's stable PD.
+    the swarm's machine scored it 0.0089 rad, far better than the paper procedure's
+    stable PD. That figure belongs to the machine, not to the controller: another CPU,
+    libm or numpy build changes the last bits of a run, and this loop grows them into
+    tenths of a radian (0.16 rad on an AMD EPYC with the same packages). So nothing
+    here pins a figure of the chaotic loop; the test checks what holds on any machine:
+    its figure scatters under physically identical plants while the stable loop's does
+    not, and the deployable cost ranks the stable loop first.
     """
     from flexjoint_mj.controllers import shipped_controller
     from flexjoint_mj.kinds.files import load_controller
-    from flexjoint_mj.kinds.registry import get_kind
     from flexjoint_mj.objectives import paper_objective
 
     scenario = get_scenario("tracking")
@@ -159,37 +164,29 @@ def test_the_deployable_objective_ranks_a_chaotic_paper_pick_below_a_stable_loop
     chaotic = load_controller(path)
     stable = shipped_controller("pd", tuning="paper")
     rk4 = {"integrator": "rk4"}  # the integration it was tuned with
-    # What the paper's swarm saw: the twin running IT2 with the kind's swarm options
-    # (the exact reducer for KM: the same numbers to rounding) on this very vector.
-    from flexjoint_mj.twin import ControllerBatch, simulate_batch
-
-    batch = ControllerBatch("it2", chaotic.to_vector()[None, :],
-                            **get_kind("it2").fast_options())
-    lucky = float(simulate_batch(batch, scenario, **rk4).mrse[0])
-    assert lucky == pytest.approx(0.00891589, rel=1e-6)  # the figure the swarm kept
 
     def mrse(controller, params=None):
         terms = objective_terms(controller, scenario, objective=paper_objective(),
                                 params=params, **rk4)
         return terms["scenarios"]["tracking"]["plants"]["nominal"]["mrse"]
 
-    stable_mrse = mrse(stable)
-    assert lucky < 0.5 * stable_mrse  # the paper's cost prefers the chaotic pick...
-
     def nudged(controller):
-        return [mrse(controller, dataclasses.replace(
+        # Stiffness changed by parts in 1e9: the same arm to any measurement.
+        return np.array([mrse(controller, dataclasses.replace(
             PAPER_PLANT, K=tuple(k * (1.0 + i * 1e-9) for k in PAPER_PLANT.K)))
-            for i in range(5)]
+            for i in range(6)])
 
-    # ...whose figure is rounding: the KM reducer as written, and plants whose
-    # stiffness differs by parts in 1e9, scatter it far above what the swarm saw.
-    chaotic_nudged = nudged(chaotic)
-    assert min(chaotic_nudged) > 5.0 * lucky and max(chaotic_nudged) / min(chaotic_nudged) > 1.2
-    stable_nudged = nudged(stable)
-    # RK4's jitter while a link sticks moves even a stable loop by about 0.1 %.
-    assert max(stable_nudged) / min(stable_nudged) - 1.0 < 0.01
+    chaotic_nudged, stable_nudged = nudged(chaotic), nudged(stable)
+    # The chaotic loop's figure is a draw from its attractor: measured here, six nudges
+    # span 0.15-0.30 rad (max/min 2.0). A spread above 10 % is what rounding luck looks
+    # like; six draws of a loop with that scatter all within 10 % would be a different,
+    # non-chaotic loop.
+    assert chaotic_nudged.max() / chaotic_nudged.min() - 1.0 > 0.1
+    # RK4's jitter while a link sticks moves even a stable loop by about 0.1 % (measured
+    # 0.02 % here): 1 % keeps a stable loop stable on any machine.
+    assert stable_nudged.max() / stable_nudged.min() - 1.0 < 0.01
     # The deployable cost (worst of nominal and a nudge, plus voltage variation) ranks
-    # the stable loop first.
+    # the stable loop first (measured 0.33 against 0.069).
     deployable = deployable_objective()
     assert (objective_terms(chaotic, scenario, objective=deployable, **rk4)["cost"]
             > objective_terms(stable, scenario, objective=deployable, **rk4)["cost"])
