@@ -287,6 +287,18 @@ def _environment() -> dict:
     return dict(os.environ, PYTHONPATH=str(ROOT), NUMBA_NUM_THREADS="1")
 
 
+def _wait_for_a_worker(address: str, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while True:  # the scheduler itself may not listen yet
+        try:
+            with distributed.Client(address, timeout=5) as client:
+                client.wait_for_workers(1, timeout=max(deadline - time.monotonic(), 1.0))
+                return
+        except OSError:
+            assert time.monotonic() < deadline, "the scheduler or its worker never came up"
+            time.sleep(0.2)
+
+
 def _iterations(checkpoint: pathlib.Path) -> int:
     try:
         with np.load(checkpoint) as archive:
@@ -313,6 +325,10 @@ def test_a_lost_scheduler_stops_in_one_line_and_the_checkpoint_resumes(tmp_path,
                                            "--no-dashboard"], env=env,
                                           stdout=subprocess.DEVNULL,
                                           stderr=subprocess.DEVNULL))
+        # The command gives a scheduler CONNECT_TIMEOUT_S for its first worker (a refusal
+        # tested elsewhere); a loaded machine can take longer than that to start one, so
+        # the command starts once the worker has joined.
+        _wait_for_a_worker(address, timeout_s=120)
         tune = subprocess.Popen([sys.executable, "-m", "flexjoint_mj.tune", *command,
                                  "--checkpoint", str(checkpoint), "--json",
                                  str(tmp_path / "lost.json"), "--scheduler", address],
