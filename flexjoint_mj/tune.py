@@ -559,7 +559,7 @@ def _provenance(settings: TuneSettings, best_cost: float, nominal_mrse: float,
     return {
         "produced_by": "python -m flexjoint_mj.tune",
         "version": __version__,
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
         "seed": settings.seed,
         "settings": settings.to_dict(),
         "best_cost_twin": json_number(best_cost),
