@@ -37,6 +37,26 @@ same numbers as :func:`flexjoint_mj.sensors.noise_samples` draws at once)."""
 _SEED_LIMIT = 2**63  # seeds drawn from an environment's generator: [0, 2⁶³)
 
 
+class _FunctionAddress:
+    """A plant advance as the kernel's first-class function argument, typed once.
+
+    Numba types an argument by its ``_numba_type_`` and takes a first-class function's
+    address from ``__wrapper_address__``; a dispatcher is typed and looked up anew at
+    every call instead, some 0.1 ms, more than a period of one environment takes.
+    """
+
+    def __init__(self, dispatcher) -> None:
+        from numba.core.types.function_type import CompileResultWAP
+
+        compiled = CompileResultWAP(dispatcher.overloads[adv.ADVANCE_SIGNATURE.args])
+        self._numba_type_ = adv.ADVANCE_TYPE
+        self._address = compiled.__wrapper_address__()
+        self._keep = (dispatcher, compiled)
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+
 class _MujocoModels:
     """Compiled models of the plants in use, each with one ``mjData`` per worker thread."""
 
@@ -108,9 +128,10 @@ class EnvBatch:
         disturbance = disturbance_samples(settings.disturbance, time_s)
         self.disturbance = np.zeros((samples, 2)) if disturbance is None else \
             np.ascontiguousarray(disturbance)
-        self.feedforward = (np.ascontiguousarray(scenario_feedforward(
-            settings.feedforward, scenario, self.nominal)) if settings.feedforward
-            else np.zeros((samples, 2)))
+        # A copy: the feed-forward's memo hands out read-only arrays.
+        self.feedforward = (np.array(scenario_feedforward(settings.feedforward, scenario,
+                                                          self.nominal), order="C")
+                            if settings.feedforward else np.zeros((samples, 2)))
         self.obs_size = kn.OBSERVATION_SIZE + (2 if settings.feedforward else 0)
         sensors = settings.sensors
         self.noisy = sensors.noisy
@@ -148,7 +169,11 @@ class EnvBatch:
     # -- set-up ----------------------------------------------------------------------
 
     def _setup_plant(self) -> None:
+        from flexjoint_mj.twin import plant_kernels
+
+        name = {"ark": "ark_advance", "rk4": "rk4_advance"}[self.integrator]
         if self.settings.engine == "twin":
+            advance = getattr(plant_kernels, name)
             self.mujoco = None
             self.handles = np.zeros((self.threads, 1, 0), dtype=np.intp)
             self.models = np.zeros(self.count, dtype=np.int64)
@@ -156,10 +181,13 @@ class EnvBatch:
         else:
             from flexjoint_mj.plant import stage_kernels
 
+            advance = getattr(stage_kernels, name)
             self.mujoco = _MujocoModels(self.settings.rotor_mount, self.threads)
             self.models = self.mujoco.indices(self.plants)
             self.handles = self.mujoco.handles
             self.work_shape = np.array(stage_kernels.work_shape(self.mujoco.nv), dtype=np.int64)
+        advance.compile(adv.ADVANCE_SIGNATURE)
+        self.advance = _FunctionAddress(advance)
 
     def _ints(self) -> np.ndarray:
         settings, sensors = self.settings, self.settings.sensors
@@ -172,7 +200,6 @@ class EnvBatch:
         ints[kn.I_SPEED_FILTER] = int(sensors.speed_cutoff_hz is not None)
         ints[kn.I_FEEDFORWARD] = int(bool(settings.feedforward))
         ints[kn.I_NOISE_ROWS] = self.noise_rows
-        ints[kn.I_ADVANCE] = kn.ADVANCES.index(f"{self.settings.engine}-{self.integrator}")
         return ints
 
     def _floats(self) -> np.ndarray:
@@ -262,7 +289,7 @@ class EnvBatch:
                 numba.set_parallel_chunksize(previous)
 
     def _call(self, reset: np.ndarray) -> None:
-        self.kernel(self.memory, self.x0, self.plant_rows, self.handles,
+        self.kernel(self.advance, self.memory, self.x0, self.plant_rows, self.handles,
                     self.models, self.work_shape, self.sample, reset, self.action, self.disturbance,
                     self.reference, self.feedforward, self.noise, self.noise_start, self.filters,
                     self.line, self.figures, self.ints, self.floats, self.obs, self.reward,

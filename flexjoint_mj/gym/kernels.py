@@ -7,10 +7,10 @@ coming from outside (the action) instead of a compiled law. A call either resets
 environment (its state, sensors, delay line and figures) or steps it one period, and
 writes its observation, reward and flags in place: no Python runs per environment.
 
-The plant is a compiled *advance* (:mod:`flexjoint_mj.twin.advance`), the reduced
-model's or MuJoCo's, chosen by a setting: called directly, not as a first-class function
-argument, whose conversion at every call (tens of µs) would cost more than a period of
-one environment.
+The plant is a compiled *advance* (:mod:`flexjoint_mj.twin.advance`) passed as a
+first-class function, the reduced model's or MuJoCo's, so one cached kernel serves both
+and compiles none of them in (calling them directly compiled the kernels 2.5 times
+longer, some 40 s more on a loaded machine).
 
 Timing (sample ``k`` at ``t_k = k·T``): the observation of sample ``k`` carries the
 measurement of ``t_{k-n}`` (``n`` the delay in periods; the first one while ``k < n``)
@@ -27,22 +27,18 @@ import numpy as np
 from numba import njit, prange, types
 
 from flexjoint_mj import _kernel_cache
-from flexjoint_mj.plant import stage_kernels
 from flexjoint_mj.twin import advance as adv
-from flexjoint_mj.twin import plant_kernels
-from flexjoint_mj.twin.advance import M_STEP, N_MEMORY
+from flexjoint_mj.twin.advance import ADVANCE_TYPE, M_STEP, N_MEMORY
 from flexjoint_mj.twin.plant_kernels import _VLIM, N_STATE
 
-__all__ = ["step_kernel", "STEP_SIGNATURE", "OBSERVATION_SIZE", "N_FLOAT_SETTINGS",
-           "N_INT_SETTINGS", "N_FIGURES", "N_FILTER"]
+__all__ = ["step_kernel", "STEP_SIGNATURE", "BLOCK_SIGNATURE", "OBSERVATION_SIZE",
+           "N_FLOAT_SETTINGS", "N_INT_SETTINGS", "N_FIGURES", "N_FILTER"]
 
 # Integer settings (ints): the delay in periods, the run's periods N, whether sensors
 # are read, link and rotor angles quantised, the link speed estimated, the observation
-# carries the feed-forward, the noise buffer's rows, which advance (ADVANCES) runs.
+# carries the feed-forward, the noise buffer's rows.
 (I_DELAY, I_STEPS, I_SENSORS, I_LINK_COUNTS, I_MOTOR_COUNTS, I_SPEED_FILTER, I_FEEDFORWARD,
- I_NOISE_ROWS, I_ADVANCE, N_INT_SETTINGS) = range(10)
-# The plant's advance (ints[I_ADVANCE]): the twin's adaptive scheme or RK4, MuJoCo's.
-ADVANCES = ("twin-ark", "twin-rk4", "mujoco-ark", "mujoco-rk4")
+ I_NOISE_ROWS, N_INT_SETTINGS) = range(9)
 # Float settings (floats): the plant advance's own first (adv.N_SETTINGS), then the
 # sensors' count steps (rad) and filter α, the divergence bound on the state's norm,
 # the limits on link angles (rad), link speeds (rad/s) and currents (A), and the
@@ -62,18 +58,18 @@ OBSERVATION_SIZE = 13
 O_FEEDFORWARD = 13
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _saturate(value, limit):
     return min(max(value, -limit), limit)
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _quantised(angle, step):
     # As flexjoint_mj.sensors.quantise and the loop kernel: half to even.
     return step * np.rint(angle / step)
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _read(i, k, x, noise, noise_start, filters, line, ints, floats):
     """Read the sensors at sample ``k`` of the state ``x`` into environment i's delay line.
 
@@ -105,7 +101,7 @@ def _read(i, k, x, noise, noise_start, filters, line, ints, floats):
         line[i, s, 3], line[i, s, 4], line[i, s, 5] = r2, d1, d2
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _observe(i, k, line, reference, feedforward, ints, floats, obs):
     """Write environment i's observation of sample ``k`` (the delayed measurement)."""
     seen = (k + 1) % (ints[I_DELAY] + 1)
@@ -119,7 +115,7 @@ def _observe(i, k, line, reference, feedforward, ints, floats, obs):
         obs[i, O_FEEDFORWARD + 1] = feedforward[k, 1]
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _error_figures(i, k, x, reference, figures):
     """Add sample k's tracking error of the true state ``x`` to environment i's figures."""
     e1 = reference[k, 0] - x[0]
@@ -130,20 +126,8 @@ def _error_figures(i, k, x, reference, figures):
     return e1, e2
 
 
-@njit(cache=True, fastmath=False, error_model="numpy", inline="always")
-def _advance(which, memory, u1, u2, p, settings, handle, work):
-    """Run the plant advance ``ADVANCES[which]`` over one period (twin/advance.py)."""
-    if which == 0:
-        return plant_kernels.ark_advance(memory, u1, u2, p, settings, handle, work)
-    if which == 1:
-        return plant_kernels.rk4_advance(memory, u1, u2, p, settings, handle, work)
-    if which == 2:
-        return stage_kernels.ark_advance(memory, u1, u2, p, settings, handle, work)
-    return stage_kernels.rk4_advance(memory, u1, u2, p, settings, handle, work)
-
-
 @njit(cache=True, fastmath=False, error_model="numpy")
-def _block(first, last, thread, memory, x0, plants, handles, models, work_shape,
+def _block(first, last, thread, advance, memory, x0, plants, handles, models, work_shape,
            sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
            filters, line, figures, ints, floats, obs, reward, flags, applied):
     """Reset or step environments ``first .. last - 1`` (see :func:`step_envs`).
@@ -205,7 +189,7 @@ def _block(first, last, thread, memory, x0, plants, handles, models, work_shape,
         applied[i, 0], applied[i, 1] = v1, v2
         for c in range(N_MEMORY):
             x[c] = memory[i, c]
-        _advance(ints[I_ADVANCE], x, v1, v2, p, settings, handle, work)
+        advance(x, v1, v2, p, settings, handle, work)
         for c in range(N_MEMORY):
             memory[i, c] = x[c]
         k += 1
@@ -240,13 +224,13 @@ _I1 = types.int64[::1]
 _B1 = types.boolean[::1]
 _B2 = types.boolean[:, ::1]
 STEP_SIGNATURE = types.void(
-    _F2, _F2, _F2, types.intp[:, :, ::1], _I1, _I1,  # memory .. work_shape
+    ADVANCE_TYPE, _F2, _F2, _F2, types.intp[:, :, ::1], _I1, _I1,  # advance .. work_shape
     _I1, _B1, _F2,  # sample, reset, action
     _F2, _F2, _F2,  # disturbance, reference, feedforward
     _F3, _I1, _F2, _F3, _F2,  # noise, noise_start, filters, line, figures
     _I1, _F1,  # ints, floats
     _F2, _F1, _B2, _F2)  # obs, reward, flags, applied
-"""The kernels' one signature."""
+"""The kernels' one signature (the advance travels as a typed function pointer)."""
 
 
 BLOCK = 32
@@ -255,13 +239,15 @@ balance two threads over a batch whose environments differ in work."""
 
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
-def step_envs(memory, x0, plants, handles, models, work_shape, sample, reset, action,
+def step_envs(advance, memory, x0, plants, handles, models, work_shape, sample, reset, action,
               disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
               ints, floats, obs, reward, flags, applied):
     """Reset (where ``reset``) or step every environment one period, in parallel.
 
     Parameters
     ----------
+    advance : first-class function of :data:`~flexjoint_mj.twin.advance.ADVANCE_SIGNATURE`
+        The plant: integrates one control period.
     memory : float64[N, N_MEMORY]
         Each environment's plant memory (the state first).
     x0 : float64[N, 10]
@@ -307,39 +293,45 @@ def step_envs(memory, x0, plants, handles, models, work_shape, sample, reset, ac
     """
     count = memory.shape[0]
     for block in prange((count + BLOCK - 1) // BLOCK):
-        _block(block * BLOCK, min(count, (block + 1) * BLOCK), numba.get_thread_id(),
+        _block(np.int64(block * BLOCK), np.int64(min(count, (block + 1) * BLOCK)),
+               np.int64(numba.get_thread_id()), advance,
                memory, x0, plants, handles, models, work_shape, sample, reset, action,
                disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
                ints, floats, obs, reward, flags, applied)
 
 
-@njit(cache=True, fastmath=False, error_model="numpy")
-def step_envs_serial(memory, x0, plants, handles, models, work_shape, sample, reset,
-                     action, disturbance, reference, feedforward, noise, noise_start, filters,
-                     line, figures, ints, floats, obs, reward, flags, applied):
-    """:func:`step_envs` in the calling thread (one environment: no thread pool to wake)."""
-    _block(0, memory.shape[0], 0, memory, x0, plants, handles, models, work_shape,
-           sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
-           filters, line, figures, ints, floats, obs, reward, flags, applied)
-
+BLOCK_SIGNATURE = types.void(types.int64, types.int64, types.int64, *STEP_SIGNATURE.args)
+"""The signature of :func:`_block`: the first and past-the-last environment and the
+thread, then :data:`STEP_SIGNATURE`'s."""
 
 _compiled: set = set()
 
 
 def step_kernel(parallel: bool):
-    """Return :func:`step_envs` (or its serial twin) compiled for :data:`STEP_SIGNATURE`.
+    """Return the step of N environments, ``kernel(*arguments of step_envs)``.
 
-    Compiled (or loaded from numba's cache) on first use, not on import, and only the
-    one asked for: the single environment needs the serial kernel alone.
+    Parallel: :func:`step_envs`. Serial (the single environment, where waking the thread
+    pool costs more than the step): :func:`_block` over all environments in the caller's
+    thread, the very function each parallel task runs, compiled once for both. Compiled
+    (or loaded from numba's cache) on first use, not on import, and only what is asked
+    for; further compilation is then disabled, so that each plant's advance converts to
+    the function type instead of specialising the kernel.
     """
     if not _compiled:
-        _kernel_cache.drop_stale((step_envs, step_envs_serial, _block),
-                                 ("flexjoint_mj.twin.advance", "flexjoint_mj.twin.plant_kernels",
-                                  "flexjoint_mj.plant.stage_kernels", "flexjoint_mj.integration"),
+        _kernel_cache.drop_stale((_block, step_envs),
+                                 ("flexjoint_mj.twin.advance", "flexjoint_mj.twin.plant_kernels"),
                                  "gym_kernels.dependencies.sha256")
-    kernel = step_envs if parallel else step_envs_serial
-    if kernel not in _compiled:
-        kernel.compile(STEP_SIGNATURE)
-        kernel.disable_compile()
-        _compiled.add(kernel)
-    return kernel
+    if _block not in _compiled:
+        _block.compile(BLOCK_SIGNATURE)
+        _compiled.add(_block)
+    if not parallel:
+        return _serial
+    if step_envs not in _compiled:
+        step_envs.compile(STEP_SIGNATURE)
+        step_envs.disable_compile()
+        _compiled.add(step_envs)
+    return step_envs
+
+
+def _serial(advance, memory, *arguments) -> None:
+    _block(0, memory.shape[0], 0, advance, memory, *arguments)

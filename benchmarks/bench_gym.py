@@ -1,0 +1,103 @@
+"""Speed of the Gymnasium environment against the compiled closed loop alone.
+
+Side by side, in one run, with a trivial policy (zero voltage on both motors):
+
+* the vector environment (``gymnasium.make_vec(..., vectorization_mode=
+  "vector_entry_point")``) at N environments on the twin (``plant="analytic"``) and on
+  MuJoCo: environment steps per second, and the same work in the compiled closed loop
+  of :func:`flexjoint_mj.twin.simulate_batch` (N runs of a PD with zero gains, which
+  applies zero voltage, for as many periods): the ratio is the Gymnasium layer's cost;
+* the single environment on MuJoCo through ``gymnasium.make`` (its wrappers included)
+  and unwrapped.
+
+Times are wall-clock seconds, the best of ``--repeat`` runs; the machine's load and
+core count are printed with them, since other jobs share the cores. Run:
+``python benchmarks/bench_gym.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import gymnasium as gym
+import numba
+import numpy as np
+from _timing import timed  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+
+import flexjoint_mj.gym as fg
+from flexjoint_mj.scenarios import get_scenario, with_duration
+from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+TARGETS = {"twin": 1_000_000, "mujoco": 100_000, "single": 10_000, "layer": 1.5}
+
+
+def vector_rate(plant: str, count: int, steps: int, repeat: int) -> tuple[float, float]:
+    """Steps per second of the vector env and of the compiled loop alone on the same work."""
+    env = gym.make_vec(fg.GENERIC_ID, num_envs=count, vectorization_mode="vector_entry_point",
+                       plant=plant)
+    zero = np.zeros((count, 2))
+    env.reset(seed=0)
+    env.step(zero)
+
+    def episode_part():
+        env.reset(seed=0)
+        for _ in range(steps):
+            env.step(zero)
+
+    env_s = timed(episode_part, repeat)
+    scenario = with_duration(get_scenario("tracking"), steps * 1e-3)
+    batch = ControllerBatch("pd", np.zeros((count, 4)))
+    engine = "twin" if plant == "analytic" else "mujoco"
+    simulate_batch(batch, scenario, plant=engine)
+    loop_s = timed(lambda: simulate_batch(batch, scenario, plant=engine), repeat)
+    return count * steps / env_s, count * steps / loop_s
+
+
+def single_rate(steps: int, repeat: int) -> tuple[float, float]:
+    """Steps per second of one MuJoCo environment, through gymnasium.make and unwrapped."""
+    wrapped = gym.make(fg.GENERIC_ID, plant="mujoco")
+    rates = []
+    for env in (wrapped, wrapped.unwrapped):
+        zero = np.zeros(2)
+
+        def run(env=env, zero=zero):
+            env.reset(seed=0)
+            for _ in range(steps):
+                env.step(zero)
+
+        run()
+        rates.append(steps / timed(run, repeat))
+    return rates[0], rates[1]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps and repeats")
+    parser.add_argument("--envs", type=int, default=4096, help="N of the twin's vector env")
+    parser.add_argument("--mujoco-envs", type=int, default=1024,
+                        help="N of MuJoCo's vector env")
+    args = parser.parse_args()
+    repeat = 2 if args.quick else 3
+    steps = 100 if args.quick else 400
+    print(f"{os.cpu_count()} cores, numba {numba.__version__} with "
+          f"{numba.get_num_threads()} threads, gymnasium {gym.__version__}, "
+          f"{platform.python_version()}; load average {os.getloadavg()[0]:.1f} at the start")
+    for plant, count, target in (("analytic", args.envs, TARGETS["twin"]),
+                                 ("mujoco", args.mujoco_envs, TARGETS["mujoco"])):
+        start = time.perf_counter()
+        env_rate, loop_rate = vector_rate(plant, count, steps, repeat)
+        print(f"vector env, {plant}, N = {count}: {env_rate:,.0f} steps/s (target "
+              f"{target:,}); compiled loop alone {loop_rate:,.0f} steps/s; Gymnasium layer "
+              f"{loop_rate / env_rate:.2f}x the loop's time (target <= {TARGETS['layer']}x) "
+              f"[{time.perf_counter() - start:.1f} s]")
+    made, bare = single_rate(1000 if args.quick else 5000, repeat)
+    print(f"single env, mujoco: {made:,.0f} steps/s through gymnasium.make (target "
+          f"{TARGETS['single']:,}), {bare:,.0f} steps/s unwrapped")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
