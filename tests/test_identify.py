@@ -33,7 +33,7 @@ def _closed_loop_run(truth, seconds: float, sensors=REALISTIC) -> RunData:
     from flexjoint_mj.twin import ControllerBatch, simulate_batch
 
     settings = DesignSettings(duration_s=seconds)
-    scenario = _scenario(settings, 0.4)
+    scenario = _scenario(settings, 1.0)
     batch = ControllerBatch.from_controllers([shipped_controller("pd", "tracking")])
     result = simulate_batch(batch, scenario, params=truth, feedforward_model=PAPER_PLANT,
                             record=True, sensors=sensors)

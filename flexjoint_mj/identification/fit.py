@@ -159,16 +159,27 @@ class OutputError:
         return np.array(out)
 
     def errors_of_run(self, index: int, z_batch: np.ndarray) -> np.ndarray:
-        """Return run ``index``'s errors simulated - measured for each row, ``(B, N+1, C)``."""
+        """Return run ``index``'s errors simulated - measured for each row, ``(B, N+1, C)``.
+
+        A candidate the model cannot be built for (link 1 too light to carry rotor 2 on
+        the elbow) gives NaN, as a diverged rollout does.
+        """
         z_batch = np.atleast_2d(z_batch)
         plants = [self.plant_of(z) for z in z_batch]
         scenario, voltage = self._setups[index]
-        state = rollout_batch(plants, scenario, voltage, plant=self.plant,
-                              rotor_mount=self.rotor_mount, threads=self.threads,
-                              first_states=self._first_states(index, plants, z_batch))
-        self.rollouts += len(plants)
+        run = self.runs[index]
         columns = [0, 1, 2, 3] + ([8, 9] if self.with_current else [])
-        return state[:, :, columns] - self.measured(index)[None]
+        out = np.full((len(plants), run.samples, len(columns)), np.nan)
+        usable = [i for i, p in enumerate(plants) if _buildable(p, self.rotor_mount)]
+        if usable:
+            chosen = [plants[i] for i in usable]
+            state = rollout_batch(chosen, scenario, voltage, plant=self.plant,
+                                  rotor_mount=self.rotor_mount, threads=self.threads,
+                                  first_states=self._first_states(index, chosen,
+                                                                  z_batch[usable]))
+            out[usable] = state[:, :, columns]
+        self.rollouts += len(usable)
+        return out - self.measured(index)[None]
 
     def errors(self, z: np.ndarray) -> list[np.ndarray]:
         """Return per run the errors at ``z``, ``(N + 1, C)``."""
@@ -246,6 +257,22 @@ class OutputError:
                                                         *flat.shape[1:]))
             start += size
         return out
+
+
+_ROTOR2_MASS_KG = 0.1  # the MJCF rotor's mass (models/flexjoint.xml), carried by link 1
+
+
+def _buildable(plant: PlantParams, rotor_mount: str) -> bool:
+    """Whether link 1 can carry rotor 2 at the elbow (see flexjoint_mj.plant.mjcf)."""
+    if rotor_mount != "link":
+        return True
+    (m1, _), (l1, _), (lc1, _), (inertia1, _) = plant.m, plant.l, plant.lc, plant.I
+    mass = m1 - _ROTOR2_MASS_KG
+    if mass <= 0.0:
+        return False
+    com = (m1 * lc1 - _ROTOR2_MASS_KG * l1) / mass
+    rest = inertia1 - mass * (com - lc1) ** 2 - _ROTOR2_MASS_KG * (l1 - lc1) ** 2
+    return rest > 0.0
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,7 +16,7 @@ filter does not bias one side against the other. The quantisation of the encoder
 then spread over the window rather than differentiated raw. The result starts the
 output-error fit (:mod:`flexjoint_mj.identification.fit`), which accounts for the
 measurement exactly; only its fitted terms are taken, and a value out of its physical
-range is left at the base plant's.
+range (or more than 2.5 times off the base plant's) is left at the base plant's.
 """
 
 from __future__ import annotations
@@ -133,9 +133,9 @@ def linear_start(runs: list[RunData], terms: Terms) -> PlantParams:
 
 
 def _take(values, wanted, field, joint, value) -> None:
-    """Set a fitted term when the regression gave a physical value (within 5x)."""
+    """Set a fitted term when the regression gave a physical value (within 2.5x)."""
     key = (field, joint)
     if key in wanted and np.isfinite(value) and value > 0.0:
         current = values[key]
-        if current == 0.0 or 0.2 < value / current < 5.0:
+        if current == 0.0 or 0.4 < value / current < 2.5:
             values[key] = float(value)
