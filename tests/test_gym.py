@@ -7,6 +7,7 @@ import subprocess
 import sys
 from importlib.metadata import entry_points
 
+import numba
 import numpy as np
 import pytest
 
@@ -21,6 +22,7 @@ from flexjoint_mj.signals import Disturbance  # noqa: E402
 from flexjoint_mj.simulate import simulate  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
+THREADS = numba.config.NUMBA_NUM_THREADS  # the parallel step (one thread on a 1-core machine)
 PLUGIN = ROOT / "examples" / "plugin"
 # Realistic encoders with angle noise on top: the noise stream depends on the seed.
 NOISY = SensorSettings(name="noisy", link_counts_per_rev=2**17, motor_counts_per_rev=4 * 4096,
@@ -150,14 +152,15 @@ def test_policy_restarts_at_time_zero_and_refuses_an_observation_out_of_order():
         policy(skipped)
 
 
-@pytest.mark.parametrize("plant", ["analytic", "mujoco"])
-def test_vector_env_equals_single_envs_with_the_same_seeds(plant):
+@pytest.mark.parametrize("plant, threads", [("analytic", 1), ("mujoco", 1),
+                                            ("analytic", THREADS), ("mujoco", THREADS)])
+def test_vector_env_equals_single_envs_with_the_same_seeds(plant, threads):
     """Exact: each environment is one row of the same kernel, with its own generator."""
     count, steps, duration_s = 3, 45, 0.02  # two autoresets within the run
     options = dict(plant=plant, sensors=NOISY, plant_error=0.1, duration_s=duration_s,
                    disturbance=1.0)
     vector = gym.make_vec(fg.GENERIC_ID, num_envs=count, vectorization_mode="vector_entry_point",
-                          **options)
+                          threads=threads, **options)
     assert vector.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     singles = [gym.make(fg.GENERIC_ID, **options) for _ in range(count)]
     actions = np.random.default_rng(5).uniform(-20.0, 20.0, (steps, count, 2))

@@ -110,9 +110,12 @@ class EnvBatch:
         N, the number of environments.
     parallel : bool
         Step them on numba's threads (the vector environment) or in the caller's.
+    threads : int, optional
+        With ``parallel``: how many of numba's threads (default all).
     """
 
-    def __init__(self, settings: EnvSettings, count: int, *, parallel: bool) -> None:
+    def __init__(self, settings: EnvSettings, count: int, *, parallel: bool,
+                 threads: int | None = None) -> None:
         self.settings = settings
         self.count = n = int(count)
         scenario = settings.scenario
@@ -146,6 +149,7 @@ class EnvBatch:
         self.integrator = resolve_integrator(settings.integrator, [self.nominal.coulomb_eps])
         self.parallel = bool(parallel)
         self.threads = numba.config.NUMBA_NUM_THREADS if parallel else 1
+        self.run_threads = numba.config.NUMBA_NUM_THREADS if threads is None else int(threads)
         self.kernel = kn.step_kernel(parallel)
         self.plants: list[PlantParams] = [self.nominal] * n
         self.plant_rows = np.ascontiguousarray(np.tile(pack_params(self.nominal), (n, 1)))
@@ -281,12 +285,17 @@ class EnvBatch:
             self._refill()
         # Blocks are handed to the threads one at a time, not half to each: a thread that
         # the machine's other work delays then takes fewer of them.
-        previous = numba.set_parallel_chunksize(1) if self.parallel else None
+        if not self.parallel:
+            self._call(reset)
+            return
+        previous = numba.set_parallel_chunksize(1)
+        previous_threads = numba.get_num_threads()
+        numba.set_num_threads(self.run_threads)
         try:
             self._call(reset)
         finally:
-            if previous is not None:
-                numba.set_parallel_chunksize(previous)
+            numba.set_num_threads(previous_threads)
+            numba.set_parallel_chunksize(previous)
 
     def _call(self, reset: np.ndarray) -> None:
         self.kernel(self.advance, self.memory, self.x0, self.plant_rows, self.handles,
@@ -304,9 +313,10 @@ class EnvBatch:
         motor's ``sum |Δu|`` (V), ``clipped_periods`` the periods the plant's limit
         clipped, ``max_abs_error`` each joint's largest ``|e|`` (rad).
         """
-        figures = self.figures[index]
+        # One copy of the figures, the entries views of it (a copy each: 4 times the time).
+        figures = np.array(self.figures[index])
         samples = self.sample[index] + 1
         return {"mrse": figures[..., kn.G_ERROR_SUM] / samples,
-                "total_variation": figures[..., kn.G_TV1:kn.G_TV2 + 1].copy(),
+                "total_variation": figures[..., kn.G_TV1:kn.G_TV2 + 1],
                 "clipped_periods": figures[..., kn.G_CLIPPED].astype(np.int64),
-                "max_abs_error": figures[..., kn.G_MAX1:kn.G_MAX2 + 1].copy()}
+                "max_abs_error": figures[..., kn.G_MAX1:kn.G_MAX2 + 1]}

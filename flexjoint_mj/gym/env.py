@@ -9,6 +9,7 @@ terminated where the arm diverges. docs/gym.md describes the spaces, the reward 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -16,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 
 from flexjoint_mj.gym.engine import EnvBatch
+from flexjoint_mj.gym.kernels import G_CLIPPED, G_ERROR_SUM, G_MAX1, G_MAX2, G_TV1, G_TV2
 from flexjoint_mj.gym.settings import EnvSettings, env_settings
 
 __all__ = ["FlexJointEnv", "observation_space", "action_space"]
@@ -42,6 +44,16 @@ def checked_actions(action: Any, count: int) -> np.ndarray:
     if not np.all(np.isfinite(actions)):
         raise ValueError(f"action {actions.tolist()!r} is not finite: give voltages in V")
     return actions.reshape(count, 2)
+
+
+def _one_action(action: Any) -> np.ndarray:
+    """:func:`checked_actions` of one environment, without numpy's reductions."""
+    actions = np.asarray(action, dtype=np.float64)
+    if actions.shape != (2,):
+        return checked_actions(actions, 1)[0]  # raises, naming the shape
+    if not (math.isfinite(actions[0]) and math.isfinite(actions[1])):
+        raise ValueError(f"action {actions.tolist()!r} is not finite: give voltages in V")
+    return actions
 
 
 class FlexJointEnv(gym.Env):
@@ -156,7 +168,7 @@ class FlexJointEnv(gym.Env):
         if self._ended:
             raise RuntimeError("the episode has ended (or not started): call reset() first")
         batch = self._batch
-        batch.action[:] = checked_actions(action, 1)
+        batch.action[0] = _one_action(action)
         batch.run(batch.no_reset)
         terminated, truncated = bool(batch.flags[0, 0]), bool(batch.flags[0, 1])
         self._ended = terminated or truncated
@@ -164,12 +176,17 @@ class FlexJointEnv(gym.Env):
                 self._info())
 
     def _info(self) -> dict[str, Any]:
+        # Built by hand, not from EnvBatch.metrics: a step of one environment takes some
+        # 20 µs, and the general path's slicing would double it.
         batch = self._batch
-        info = {key: value[0] for key, value in batch.metrics(slice(0, 1)).items()}
-        info["state"] = batch.memory[0, 0:10].copy()
-        info["voltage"] = batch.applied[0].copy()
-        info["time_s"] = float(batch.sample[0]) * batch.period_s
-        info["sample"] = int(batch.sample[0])
+        figures = batch.figures[0]
+        k = int(batch.sample[0])
+        info = {"state": batch.memory[0, 0:10].copy(), "voltage": batch.applied[0].copy(),
+                "mrse": float(figures[G_ERROR_SUM]) / (k + 1),
+                "total_variation": figures[G_TV1:G_TV2 + 1].copy(),
+                "clipped_periods": int(figures[G_CLIPPED]),
+                "max_abs_error": figures[G_MAX1:G_MAX2 + 1].copy(),
+                "time_s": k * batch.period_s, "sample": k}
         if batch.noisy:
             info["noise_seed"] = int(batch.noise_seeds[0])
         return info

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -24,7 +25,16 @@ from flexjoint_mj.gym.engine import EnvBatch
 from flexjoint_mj.gym.env import action_space, checked_actions, observation_space
 from flexjoint_mj.gym.settings import env_settings
 
-__all__ = ["FlexJointVectorEnv"]
+__all__ = ["FlexJointVectorEnv", "PARALLEL_MIN_ENVS"]
+
+PARALLEL_MIN_ENVS = 512
+"""From this many environments on, the default steps them on all of numba's threads.
+
+Measured on two cores: at 96 environments the thread pool's wake-up and barrier cost as
+much as the second thread gains on an idle machine, and many times the step itself on a
+loaded one (GNU OpenMP's spinning threads); at 4096 the parallel step is 1.5 times
+faster even on a loaded machine.
+"""
 
 
 class FlexJointVectorEnv(VectorEnv):
@@ -36,6 +46,11 @@ class FlexJointVectorEnv(VectorEnv):
         N, the number of environments (>= 1).
     scenario : str or Scenario
         As :class:`~flexjoint_mj.gym.FlexJointEnv`.
+    threads : int, optional
+        Threads that step the environments: 1 steps them in the calling thread, more
+        (up to numba's thread count) in parallel. Default: all of numba's threads from
+        :data:`PARALLEL_MIN_ENVS` environments on, the calling thread below (where
+        waking the thread pool costs more than it saves).
     **options
         Every other keyword of :class:`~flexjoint_mj.gym.FlexJointEnv` (``plant``,
         ``sensors``, ``delay_s``, ``disturbance``, ``plant_params``, ``plant_error``,
@@ -46,10 +61,19 @@ class FlexJointVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, scenario="tracking", **options: Any) -> None:
+    def __init__(self, num_envs: int = 1, scenario="tracking", *, threads: int | None = None,
+                 **options: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
                 or num_envs < 1:
             raise ValueError(f"num_envs = {num_envs!r}: give a whole number of environments >= 1")
+        available = numba.config.NUMBA_NUM_THREADS
+        if threads is not None and (isinstance(threads, bool)
+                                    or not isinstance(threads, (int, np.integer))
+                                    or not 1 <= threads <= available):
+            raise ValueError(f"threads = {threads!r}: give a whole number from 1 to {available} "
+                             "(numba's thread count), or None")
+        if threads is None:
+            threads = available if num_envs >= PARALLEL_MIN_ENVS else 1
         if options.get("render_mode") is not None:
             raise ValueError("the vector environment does not render: make a single environment "
                              "(gymnasium.make) with render_mode='rgb_array' to film one")
@@ -58,7 +82,8 @@ class FlexJointVectorEnv(VectorEnv):
             options.pop("plant_error_fields", None)
         self.settings = env_settings(scenario, **options)
         self.num_envs = int(num_envs)
-        self._batch = EnvBatch(self.settings, self.num_envs, parallel=True)
+        self._batch = EnvBatch(self.settings, self.num_envs, parallel=threads > 1,
+                               threads=threads)
         self.single_observation_space = observation_space(self.settings)
         self.single_action_space = action_space(self.settings)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
