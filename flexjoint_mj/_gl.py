@@ -4,8 +4,9 @@ MuJoCo reads ``MUJOCO_GL`` once, when ``mujoco`` is imported, and loads that bac
 there and then: an unknown value (``bogus``) raises, and a backend whose library is
 missing (``osmesa`` without OSMesa) fails inside PyOpenGL, so a bad value would stop
 every command at import, even those that render nothing (``simulate --json``,
-``tune``). Instead, :func:`import_mujoco` (run on import of ``flexjoint_mj``) imports
-``mujoco`` with GL switched off, puts the user's ``MUJOCO_GL`` back as it was, and
+``tune``). Instead, :func:`import_mujoco` (run by every module of the package before
+it first imports ``mujoco``: the plant package, the renderer) imports ``mujoco`` with
+GL switched off, puts the user's ``MUJOCO_GL`` back as it was, and
 leaves a stand-in in MuJoCo's GL slot (``mujoco.rendering.classic.gl_context.GLContext``,
 which ``mujoco.Renderer`` reads each time it makes a context). The first renderer
 that needs a context makes the stand-in choose the real backend (:func:`backend_class`):
@@ -16,9 +17,10 @@ that needs a context makes the stand-in choose the real backend (:func:`backend_
   library is found first (the probe looks for the shared library only).
 
 The choice then replaces the stand-in, so later renderers use the backend directly,
-and code of the user's own that renders with ``mujoco`` after importing
-``flexjoint_mj`` works the same way. :func:`check_rendering` makes one tiny context,
-so that a command can refuse before its work when rendering cannot work.
+and code of the user's own that renders with ``mujoco`` after the package imported it
+works the same way (``import flexjoint_mj`` alone imports neither MuJoCo nor numba).
+:func:`check_rendering` makes one tiny context, so that a command can refuse before
+its work when rendering cannot work.
 If ``mujoco`` was imported before ``flexjoint_mj``, its own choice stands.
 """
 
@@ -160,6 +162,7 @@ def _resolve() -> tuple[str, type]:
 
 def _selected() -> tuple[str, type]:
     """The backend MuJoCo's renderer will use: its own choice, or ours in its GL slot."""
+    import_mujoco()
     from mujoco.rendering.classic import gl_context
 
     current = getattr(gl_context, "GLContext", None)

@@ -262,6 +262,9 @@ def write_mp4(frames, path: str | os.PathLike, fps: float, *, crf: float = 28.0)
 
 
 def _camera_names(model) -> list[str]:
+    from flexjoint_mj import _gl
+
+    _gl.import_mujoco()
     import mujoco
 
     return [

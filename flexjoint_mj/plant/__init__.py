@@ -23,7 +23,14 @@ here:
   per worker thread and one ``mjModel`` per distinct plant, and the kernels' handles.
 """
 
-from flexjoint_mj.plant.mjcf import (
+from flexjoint_mj import _gl
+
+# MuJoCo loads its GL backend on import; the package defers that choice to the first
+# frame it renders, so that a missing or invalid MUJOCO_GL fails only what renders.
+# Every module that imports mujoco lives here or imports this package first.
+_gl.import_mujoco()
+
+from flexjoint_mj.plant.mjcf import (  # noqa: E402 (after MuJoCo's import above)
     ELECTRICS,
     JOINT_STATE_INDEX,
     MODELS_DIR,
@@ -33,7 +40,7 @@ from flexjoint_mj.plant.mjcf import (
     build_spec,
     qpos_from_state,
 )
-from flexjoint_mj.plant.plants import INTEGRATORS, AnalyticPlant, MujocoPlant
+from flexjoint_mj.plant.plants import INTEGRATORS, AnalyticPlant, MujocoPlant  # noqa: E402
 
 __all__ = ["ELECTRICS", "INTEGRATORS", "JOINT_STATE_INDEX", "MODELS_DIR", "ROBOT_XML",
            "ROTOR_MOUNTS", "SCENE_XML", "AnalyticPlant", "MujocoPlant", "build_spec",

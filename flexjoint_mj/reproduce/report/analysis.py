@@ -392,6 +392,9 @@ def machine_facts() -> dict[str, Any]:
         ``python_version``, ``numpy_version``, ``numba_version`` and
         ``mujoco_version``: the versions that ran.
     """
+    from flexjoint_mj import _gl
+
+    _gl.import_mujoco()
     import mujoco
     import numba
 
