@@ -46,17 +46,28 @@ def features(obs: np.ndarray) -> np.ndarray:
 
 
 def run_gains(env, gains: np.ndarray, seeds) -> dict[str, np.ndarray]:
-    """Run gain matrices ``(N, 2, 4)`` for one episode of the vector env; their figures."""
+    """Run gain matrices ``(N, 2, 4)`` for one episode of the vector env; their figures.
+
+    An environment that diverged (``terminated``) scores ``-inf``: its shorter episode
+    would otherwise collect fewer (negative) rewards than one that tracks to the end.
+    """
+    count = len(seeds)
     obs, _ = env.reset(seed=list(seeds))
     limit = env.single_action_space.high
-    returns = np.zeros(len(seeds))
-    while True:
+    returns = np.zeros(count)
+    finished = np.zeros(count, dtype=bool)
+    mrse, variation = np.zeros(count), np.zeros(count)
+    while not finished.all():
         action = obs[:, 13:15] + np.einsum("nij,nj->ni", gains, features(obs))
         obs, reward, terminated, truncated, info = env.step(np.clip(action, -limit, limit))
-        returns += reward
-        if np.all(terminated | truncated):
-            return {"return": returns, "mrse": info["mrse"],
-                    "total_variation": info["total_variation"].sum(axis=1)}
+        running = ~finished
+        returns[running] += reward[running]
+        ended = running & (terminated | truncated)
+        returns[ended & terminated] = -np.inf
+        mrse[ended] = info["mrse"][ended]
+        variation[ended] = info["total_variation"][ended].sum(axis=1)
+        finished |= ended  # the next step autoresets these; their figures are kept
+    return {"return": returns, "mrse": mrse, "total_variation": variation}
 
 
 def train(generations: int, population: int, draws: int, seed: int, log=print) -> np.ndarray:
