@@ -264,6 +264,7 @@ def _record(result, runs, validation, not_fitted, sensors, args) -> dict:
             "run": validation.run.name, "rms_rad": validation.rms_rad.tolist()},
         "runs": [run.name for run in runs], "sensors": sensors.to_dict(),
         "solver": result.solver, "iterations": result.iterations,
+        "converged": result.converged,
         "rollouts": result.rollouts, "rotor_mount": args.rotor_mount,
         "plant_file": None if args.plant_params is None else str(args.plant_params),
         "plant_params": result.plant.to_dict(),
@@ -290,7 +291,9 @@ def _print_table(result, not_fitted, validation) -> None:
         print(f"held-out run {validation.run.name}: link-angle RMS "
               f"{validation.rms_rad[0]:.3g}, {validation.rms_rad[1]:.3g} rad")
     print(f"{result.iterations} Jacobians, {result.rollouts} rollouts, "
-          f"{result.wall_seconds:.1f} s")
+          f"{result.wall_seconds:.1f} s"
+          + ("" if result.converged else "; the fine pass ran out of evaluations before "
+             "its tolerance: the estimates may not be the optimum"))
 
 
 if __name__ == "__main__":  # pragma: no cover - exercised through subprocess tests

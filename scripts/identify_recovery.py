@@ -103,11 +103,12 @@ def main() -> None:
                      "relative_error": error.tolist(), "covered": cover.tolist(),
                      "half_width": ((result.upper - result.lower) / 2 / values).tolist(),
                      "validation_rms_rad": rms.tolist(), "wall_seconds": wall,
-                     "iterations": result.iterations, "rollouts": result.rollouts})
+                     "iterations": result.iterations, "rollouts": result.rollouts,
+                     "converged": result.converged})
         print(f"plant {index:2d}: worst |error| {np.max(np.abs(error)):.2e} "
               f"({result.terms.labels[int(np.argmax(np.abs(error)))]}), covered "
               f"{int(cover.sum())}/{cover.size}, validation RMS {rms.max():.2e} rad, "
-              f"{wall:.1f} s", flush=True)
+              f"{wall:.1f} s{'' if result.converged else ', not converged'}", flush=True)
     errors = np.abs(np.concatenate([r["relative_error"] for r in rows]))
     covered = np.concatenate([r["covered"] for r in rows])
     validation = np.array([max(r["validation_rms_rad"]) for r in rows])

@@ -70,7 +70,7 @@ class Covariance:
 
 
 def decorrelation_lag(series: np.ndarray, max_lag: int) -> int:
-    """Return the first lag at which every column's autocorrelation is below 0.05.
+    """Return the first lag at which every column's autocorrelation is within ±0.05.
 
     Parameters
     ----------
@@ -93,7 +93,8 @@ def decorrelation_lag(series: np.ndarray, max_lag: int) -> int:
     if not np.any(usable):
         return 1
     rho = acf[:, usable] / zero[usable]
-    below = np.all(rho < _DECAYED, axis=1)
+    # |ρ|: an oscillating correlation (a loop's ringing) has not decayed where it crosses 0.
+    below = np.all(np.abs(rho) < _DECAYED, axis=1)
     lags = np.flatnonzero(below[1:])
     return int(lags[0] + 1) if lags.size else max_lag
 

@@ -410,6 +410,8 @@ class Identification:
         Time of the fit.
     solver : str
         ``"scipy"`` or ``"mujoco"``.
+    converged : bool
+        Whether the fine pass met its tolerance (rather than its evaluation limit).
     """
 
     terms: Terms
@@ -429,13 +431,15 @@ class Identification:
     rollouts: int
     wall_seconds: float
     solver: str
+    converged: bool = True
 
 
 def _solve(problem: OutputError, z0: np.ndarray, solver: str, max_iterations: int,
            tolerance: float, callback: Callable[[dict], None] | None,
            known: tuple[np.ndarray, np.ndarray] | None = None,
-           latest: list | None = None) -> tuple[np.ndarray, int]:
-    """Minimise the weighted residuals from ``z0``; return the optimum and iterations.
+           latest: list | None = None) -> tuple[np.ndarray, int, bool]:
+    """Minimise the weighted residuals from ``z0``; return the optimum, the Jacobians
+    evaluated and whether a tolerance was met (not the evaluation limit).
 
     ``known`` is the residual and Jacobian at ``z0`` if already computed; ``latest``, a
     list, receives ``[z, residual, jacobian]`` of the last Jacobian evaluated.
@@ -467,9 +471,10 @@ def _solve(problem: OutputError, z0: np.ndarray, solver: str, max_iterations: in
         def jacobian(x, r):
             return jacobian_at(np.asarray(x, dtype=float).ravel(), np.asarray(r).ravel())
 
-        x, _ = minimize.least_squares(z0, residual, bounds=(lower, upper), jacobian=jacobian,
-                                      max_iter=max_iterations, xtol=tolerance, verbose=0)
-        return np.asarray(x).ravel(), count["iterations"]
+        x, trace = minimize.least_squares(z0, residual, bounds=(lower, upper),
+                                          jacobian=jacobian, max_iter=max_iterations,
+                                          xtol=tolerance, verbose=0)
+        return np.asarray(x).ravel(), count["iterations"], len(trace) < max_iterations
 
     def fun(z):
         r = problem.residual_batch(z[None, :])[0]
@@ -481,12 +486,13 @@ def _solve(problem: OutputError, z0: np.ndarray, solver: str, max_iterations: in
     result = least_squares(fun, z0, jac=jacobian_at, bounds=(lower, upper), method="trf",
                            x_scale="jac", max_nfev=max_iterations, xtol=tolerance,
                            ftol=tolerance, gtol=1e-12)
-    return result.x, count["iterations"]
+    # Status 0: the evaluations ran out before a tolerance was met.
+    return result.x, count["iterations"], result.status > 0
 
 
 def identify(runs: Sequence[RunData], terms: Terms, measurement: MeasurementModel, *,
              plant: str = "twin", rotor_mount: str = "base", solver: str = "scipy",
-             threads: int | None = None, max_iterations: int = 30,
+             threads: int | None = None, max_iterations: int = 60,
              drop_unidentifiable: bool = False,
              callback: Callable[[dict], None] | None = None) -> Identification:
     """Identify the terms from the runs; return estimates with 95 % intervals.
@@ -562,12 +568,12 @@ def identify(runs: Sequence[RunData], terms: Terms, measurement: MeasurementMode
         coarse = OutputError(short, terms, measurement, plant=plant, rotor_mount=rotor_mount,
                              threads=threads)
         given = None
-    z, first = _solve(coarse, z0, solver, max_iterations, 1e-4, stage("fit"), given)
+    z, first, _ = _solve(coarse, z0, solver, max_iterations, 1e-4, stage("fit"), given)
     problem.rollouts += coarse.rollouts if coarse is not problem else 0
     problem.reweight(z)
     latest: list = []
-    z, second = _solve(problem, z, solver, max_iterations, 1e-6, stage("refit"),
-                       latest=latest)
+    z, second, converged = _solve(problem, z, solver, max_iterations, 1e-8,
+                                  stage("refit"), latest=latest)
     if latest and np.array_equal(latest[0], z):
         residual, jacobian = latest[1], latest[2]
     else:
@@ -586,7 +592,7 @@ def identify(runs: Sequence[RunData], terms: Terms, measurement: MeasurementMode
         correlation=covariance.correlation(), channels=problem.channels, residual_rms=rms,
         residuals=errors, identifiability=check, cost=0.5 * float(residual @ residual),
         iterations=first + second, rollouts=problem.rollouts,
-        wall_seconds=time.perf_counter() - started, solver=solver)
+        wall_seconds=time.perf_counter() - started, solver=solver, converged=converged)
 
 
 COARSE_SECONDS = 10.0  # s of each run the coarse pass fits
