@@ -138,6 +138,23 @@ def test_policy_of_any_kind_makes_the_trajectory_simulate_makes(kind, plant, sen
     assert info["mrse"] == pytest.approx(run.metrics.mrse, rel=1e-9)
 
 
+def test_noise_drawn_in_chunks_is_the_noise_simulate_draws(monkeypatch):
+    """The env's noise buffer, refilled every few samples, reads the package's noise."""
+    import flexjoint_mj.gym.engine as engine
+
+    monkeypatch.setattr(engine, "NOISE_ROWS", 7)  # samples per refill: many refills
+    duration_s = 0.3
+    env = gym.make(fg.GENERIC_ID, plant="analytic", sensors=NOISY, duration_s=duration_s)
+    controller = shipped_controller("pd", "tracking")
+    states, info = _run_episode(env, fg.as_policy(controller, env), seed=8)
+    run = simulate(controller, with_duration(get_scenario("tracking"), duration_s),
+                   plant="analytic", sensors=NOISY.with_seed(info["noise_seed"]))
+    # The per-step loop in numpy against the compiled twin (see SAME_RUN_RAD).
+    assert np.max(np.abs(states[:, 0:4] - run.trajectory.state[:, 0:4])) <= SAME_RUN_RAD
+    second, _ = _run_episode(env, fg.as_policy(controller, env), seed=8)
+    np.testing.assert_array_equal(states, second)  # exact: the same seed, the same draws
+
+
 def test_policy_restarts_at_time_zero_and_refuses_an_observation_out_of_order():
     env = gym.make(fg.GENERIC_ID, plant="analytic", duration_s=0.02)
     policy = fg.as_policy(shipped_controller("pd", "tracking"), env)
@@ -154,8 +171,11 @@ def test_policy_restarts_at_time_zero_and_refuses_an_observation_out_of_order():
 
 @pytest.mark.parametrize("plant, threads", [("analytic", 1), ("mujoco", 1),
                                             ("analytic", THREADS), ("mujoco", THREADS)])
-def test_vector_env_equals_single_envs_with_the_same_seeds(plant, threads):
+def test_vector_env_equals_single_envs_with_the_same_seeds(plant, threads, monkeypatch):
     """Exact: each environment is one row of the same kernel, with its own generator."""
+    import flexjoint_mj.gym.engine as engine
+
+    monkeypatch.setattr(engine, "NOISE_ROWS", 7)  # noise refilled within and across episodes
     count, steps, duration_s = 3, 45, 0.02  # two autoresets within the run
     options = dict(plant=plant, sensors=NOISY, plant_error=0.1, duration_s=duration_s,
                    disturbance=1.0)

@@ -269,9 +269,11 @@ class EnvBatch:
         self.noise[i, :, 0:2] = sensors.link_noise_rad * draws[:, 0:2]
         self.noise[i, :, 2:4] = sensors.motor_noise_rad * draws[:, 2:4]
 
-    def _refill(self) -> None:
-        # An environment about to read the sample past its buffer gets the next rows.
-        for i in np.flatnonzero(self.sample + 1 >= self.noise_start + self.noise_rows):
+    def _refill(self, reset: np.ndarray) -> None:
+        # An environment about to read the sample past its buffer gets the next rows (one
+        # being reset has just had its first rows drawn).
+        ahead = (self.sample + 1 >= self.noise_start + self.noise_rows) & ~reset
+        for i in np.flatnonzero(ahead):
             self.noise_start[i] += self.noise_rows
             self._fill_noise(int(i))
 
@@ -282,7 +284,7 @@ class EnvBatch:
             if indices.size:
                 self._draw(indices)
         if self.noisy:
-            self._refill()
+            self._refill(reset)
         # Blocks are handed to the threads one at a time, not half to each: a thread that
         # the machine's other work delays then takes fewer of them.
         if not self.parallel:
