@@ -515,9 +515,10 @@ def test_plot_titles_name_the_disturbance_and_the_delay(tmp_path, capsys, monkey
 
 
 def test_the_readme_describes_the_json_of_both_shapes():
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("### `python -m flexjoint_mj.simulate`"):
-                     readme.index("### `python -m flexjoint_mj.tune`")]
+    # The commands' reference moved from the README to docs/commands.md.
+    commands = (ROOT / "docs" / "commands.md").read_text()
+    section = commands[commands.index("## `python -m flexjoint_mj.simulate`"):
+                       commands.index("## `python -m flexjoint_mj.tune`")]
     for key in ("scenario", "controller", "plant", "mrse", "max_abs_error", "peak_voltage",
                 "duration", "samples"):
         assert f'"{key}"' in section, key
