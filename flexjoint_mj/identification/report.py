@@ -153,8 +153,8 @@ def _markdown(identification: Identification, runs: list[RunData],
     for label, start, value, low, high in zip(terms.labels, starts, result.estimates,
                                               result.lower, result.upper, strict=True):
         relative = (high - low) / 2.0 / abs(value) if value else float("inf")
-        lines.append(f"| {label} | {start:.6g} | {value:.6g} | [{low:.6g}, {high:.6g}] | "
-                     f"{relative:.2%} |")
+        lines.append(f"| {label} | {start:.6g} | {value:.7g} | [{low:.7g}, {high:.7g}] | "
+                     f"{100.0 * relative:.2g} % |")
     cov = result.covariance
     lines += ["", f"Intervals: the sandwich covariance over {cov.blocks} blocks of "
               f"{cov.block_samples} samples (the residuals' correlation in time), Student's t "
