@@ -213,69 +213,90 @@ def check_run(name: str, channels: dict, *, voltage_limit_v: float = 40.0,
     RunError
         One line naming the run and the channel.
     """
-    def refuse(channel: str, why: str) -> RunError:
-        return RunError(f"run {name}: channel {channel}: {why}")
+    arrays = _arrays(name, channels)
+    period = _check_sampling(name, arrays["time_s"], limits)
+    _check_voltage(name, arrays["voltage"], period, voltage_limit_v, limits)
+    return RunData(name=name, time_s=arrays["time_s"], voltage=arrays["voltage"],
+                   q_measured=arrays["q_measured"], qm_measured=arrays["qm_measured"],
+                   current=arrays.get("current"))
 
+
+def _refusal(name: str, channel: str, why: str) -> RunError:
+    return RunError(f"run {name}: channel {channel}: {why}")
+
+
+def _arrays(name: str, channels: dict) -> dict[str, np.ndarray]:
+    """The channels as float arrays of the right shapes and lengths, all finite."""
     for channel in _REQUIRED:
         if channel not in channels:
-            raise refuse(channel, "missing (a run file needs time_s, voltage, q_measured, "
-                                  "qm_measured; current is optional)")
+            raise _refusal(name, channel, "missing (a run file needs time_s, voltage, "
+                                          "q_measured, qm_measured; current is optional)")
     arrays = {}
     for channel in (*_REQUIRED, "current"):
-        if channel not in channels or channels[channel] is None:
+        if channels.get(channel) is None:
             continue
         try:
             array = np.array(channels[channel], dtype=float)
         except (TypeError, ValueError):
-            raise refuse(channel, "not numbers") from None
+            raise _refusal(name, channel, "not numbers") from None
         tail = () if channel == "time_s" else (2,)
         if array.ndim != 1 + len(tail) or array.shape[1:] != tail:
-            raise refuse(channel, f"shape {array.shape}; expected (samples,{' 2' if tail else ''})")
+            raise _refusal(name, channel, f"shape {array.shape}; expected "
+                                          f"(samples,{' 2' if tail else ''})")
         bad = ~np.isfinite(array)
         if np.any(bad):
             row = int(np.argwhere(bad)[0][0])
-            raise refuse(channel, f"value at sample {row} is {array.reshape(len(array), -1)[row]}"
-                                  ": every value must be finite")
+            raise _refusal(name, channel, f"value at sample {row} is "
+                                          f"{array.reshape(len(array), -1)[row]}: every "
+                                          "value must be finite")
         arrays[channel] = array
-    time_s = arrays["time_s"]
-    samples = time_s.shape[0]
+    samples = arrays["time_s"].shape[0]
     for channel, array in arrays.items():
         if array.shape[0] != samples:
-            raise refuse(channel, f"{array.shape[0]} samples but time_s has {samples}")
-    if samples < 3:
-        raise refuse("time_s", f"{samples} sample(s): a run needs many")
+            raise _refusal(name, channel, f"{array.shape[0]} samples but time_s has {samples}")
+    return arrays
+
+
+def _check_sampling(name: str, time_s: np.ndarray, limits: RunLimits) -> float:
+    """Refuse non-uniform, coarse or short sampling; return the period, s."""
+    if time_s.shape[0] < 3:
+        raise _refusal(name, "time_s", f"{time_s.shape[0]} sample(s): a run needs many")
     steps = np.diff(time_s)
     period = float(np.median(steps))
     if not period > 0.0:
-        raise refuse("time_s", "sample times do not increase")
-    worst = float(np.max(np.abs(steps - period)))
-    if worst > limits.uniform_tolerance * period:
+        raise _refusal(name, "time_s", "sample times do not increase")
+    if float(np.max(np.abs(steps - period))) > limits.uniform_tolerance * period:
         row = int(np.argmax(np.abs(steps - period)))
-        raise refuse("time_s", f"non-uniform sampling: interval {steps[row]:.6g} s after sample "
-                               f"{row} against {period:.6g} s (resample the run uniformly)")
+        raise _refusal(name, "time_s", f"non-uniform sampling: interval {steps[row]:.6g} s "
+                                       f"after sample {row} against {period:.6g} s (resample "
+                                       "the run uniformly)")
     if period > limits.max_period_s:
-        raise refuse("time_s", f"sampled every {period * 1e3:.4g} ms, coarser than "
-                               f"{limits.max_period_s * 1e3:g} ms")
+        raise _refusal(name, "time_s", f"sampled every {period * 1e3:.4g} ms, coarser than "
+                                       f"{limits.max_period_s * 1e3:g} ms")
     duration = float(time_s[-1] - time_s[0])
     if duration < limits.min_duration_s:
-        raise refuse("time_s", f"the run lasts {duration:.4g} s; at least "
-                               f"{limits.min_duration_s:g} s are needed")
-    voltage = arrays["voltage"]
-    tolerance = 1e-9 * voltage_limit_v
-    over = np.abs(voltage) > voltage_limit_v + tolerance
+        raise _refusal(name, "time_s", f"the run lasts {duration:.4g} s; at least "
+                                       f"{limits.min_duration_s:g} s are needed")
+    return period
+
+
+def _check_voltage(name: str, voltage: np.ndarray, period: float, limit_v: float,
+                   limits: RunLimits) -> None:
+    """Refuse voltages beyond the limit, and long stretches held at it."""
+    tolerance = 1e-9 * limit_v
+    over = np.abs(voltage) > limit_v + tolerance
     if np.any(over):
         row, joint = (int(v) for v in np.argwhere(over)[0])
-        raise refuse("voltage", f"motor {joint + 1} at sample {row}: {voltage[row, joint]:g} V "
-                                f"beyond the {voltage_limit_v:g} V limit")
-    at_limit = np.abs(voltage) >= voltage_limit_v - tolerance
+        raise _refusal(name, "voltage", f"motor {joint + 1} at sample {row}: "
+                                        f"{voltage[row, joint]:g} V beyond the {limit_v:g} V "
+                                        "limit")
+    at_limit = np.abs(voltage) >= limit_v - tolerance
     for joint in range(2):
         longest = _longest_stretch(at_limit[:, joint]) * period
         if longest > limits.max_saturated_s:
-            raise refuse("voltage", f"motor {joint + 1} is saturated at ±{voltage_limit_v:g} V "
-                                    f"for {longest:.3g} s at a stretch (at most "
-                                    f"{limits.max_saturated_s:g} s)")
-    return RunData(name=name, time_s=time_s, voltage=voltage, q_measured=arrays["q_measured"],
-                   qm_measured=arrays["qm_measured"], current=arrays.get("current"))
+            raise _refusal(name, "voltage", f"motor {joint + 1} is saturated at ±{limit_v:g} V "
+                                            f"for {longest:.3g} s at a stretch (at most "
+                                            f"{limits.max_saturated_s:g} s)")
 
 
 def _longest_stretch(flags: np.ndarray) -> int:
