@@ -10,8 +10,10 @@ Side by side, in one run, with a trivial policy (zero voltage on both motors):
 * the single environment on MuJoCo through ``gymnasium.make`` (its wrappers included)
   and unwrapped.
 
-Times are wall-clock seconds, the best of ``--repeat`` runs; the machine's load and
-core count are printed with them, since other jobs share the cores. Run:
+Rates are of wall-clock time, the best of a few runs, and beside them of this process's
+CPU time (all its threads), the figure that moves least while other jobs share the
+cores: on an idle machine the wall rate of T fully used threads approaches T times the
+CPU rate. The machine's load and core count are printed with them. Run:
 ``python benchmarks/bench_gym.py [--quick]``.
 """
 
@@ -25,7 +27,6 @@ import time
 import gymnasium as gym
 import numba
 import numpy as np
-from _timing import timed  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 import flexjoint_mj.gym as fg
 from flexjoint_mj.scenarios import get_scenario, with_duration
@@ -34,8 +35,19 @@ from flexjoint_mj.twin import ControllerBatch, simulate_batch
 TARGETS = {"twin": 1_000_000, "mujoco": 100_000, "single": 10_000, "layer": 1.5}
 
 
-def vector_rate(plant: str, count: int, steps: int, repeat: int) -> tuple[float, float]:
-    """Steps per second of the vector env and of the compiled loop alone on the same work."""
+def timed(function, repeat: int) -> tuple[float, float]:
+    """Best wall time of ``repeat`` calls, and the process CPU time of that call, s."""
+    best = (np.inf, np.inf)
+    for _ in range(repeat):
+        wall, cpu = time.perf_counter(), time.process_time()
+        function()
+        elapsed = (time.perf_counter() - wall, time.process_time() - cpu)
+        best = min(best, elapsed)
+    return best
+
+
+def vector_rate(plant: str, count: int, steps: int, repeat: int) -> dict[str, float]:
+    """Steps per second (wall and CPU) of the vector env and of the compiled loop alone."""
     env = gym.make_vec(fg.GENERIC_ID, num_envs=count, vectorization_mode="vector_entry_point",
                        plant=plant)
     zero = np.zeros((count, 2))
@@ -48,17 +60,19 @@ def vector_rate(plant: str, count: int, steps: int, repeat: int) -> tuple[float,
         for _ in range(steps):
             env.step(zero)
 
-    env_s = timed(episode_part, repeat)
+    env_wall, env_cpu = timed(episode_part, repeat)
     scenario = with_duration(get_scenario("tracking"), steps * 1e-3)
     batch = ControllerBatch("pd", np.zeros((count, 4)))
     engine = "twin" if plant == "analytic" else "mujoco"
     simulate_batch(batch, scenario, plant=engine)
-    loop_s = timed(lambda: simulate_batch(batch, scenario, plant=engine), repeat)
-    return count * steps / env_s, count * steps / loop_s
+    loop_wall, loop_cpu = timed(lambda: simulate_batch(batch, scenario, plant=engine), repeat)
+    work = count * steps
+    return {"env": work / env_wall, "env_cpu": work / env_cpu, "loop": work / loop_wall,
+            "loop_cpu": work / loop_cpu}
 
 
-def single_rate(steps: int, repeat: int) -> tuple[float, float]:
-    """Steps per second of one MuJoCo environment, through gymnasium.make and unwrapped."""
+def single_rate(steps: int, repeat: int) -> list[tuple[float, float]]:
+    """Steps per second (wall, CPU) of one MuJoCo environment: gymnasium.make, unwrapped."""
     wrapped = gym.make(fg.GENERIC_ID, plant="mujoco")
     rates = []
     for env in (wrapped, wrapped.unwrapped):
@@ -69,8 +83,9 @@ def single_rate(steps: int, repeat: int) -> tuple[float, float]:
                 env.step(zero)
 
         env.reset(seed=0)
-        rates.append(steps / timed(run, repeat))
-    return rates[0], rates[1]
+        wall, cpu = timed(run, repeat)
+        rates.append((steps / wall, steps / cpu))
+    return rates
 
 
 def main() -> None:
@@ -88,14 +103,17 @@ def main() -> None:
     for plant, count, target in (("analytic", args.envs, TARGETS["twin"]),
                                  ("mujoco", args.mujoco_envs, TARGETS["mujoco"])):
         start = time.perf_counter()
-        env_rate, loop_rate = vector_rate(plant, count, steps, repeat)
-        print(f"vector env, {plant}, N = {count}: {env_rate:,.0f} steps/s (target "
-              f"{target:,}); compiled loop alone {loop_rate:,.0f} steps/s; Gymnasium layer "
-              f"{loop_rate / env_rate:.2f}x the loop's time (target <= {TARGETS['layer']}x) "
+        r = vector_rate(plant, count, steps, repeat)
+        print(f"vector env, {plant}, N = {count}: {r['env']:,.0f} steps/s wall (target "
+              f"{target:,}), {r['env_cpu']:,.0f} per CPU second; compiled loop alone "
+              f"{r['loop']:,.0f} wall, {r['loop_cpu']:,.0f} per CPU second; Gymnasium layer "
+              f"{r['loop'] / r['env']:.2f}x the loop's wall time, "
+              f"{r['loop_cpu'] / r['env_cpu']:.2f}x its CPU time (target <= {TARGETS['layer']}x) "
               f"[{time.perf_counter() - start:.1f} s]")
-    made, bare = single_rate(1000 if args.quick else 3000, repeat)
-    print(f"single env, mujoco: {made:,.0f} steps/s through gymnasium.make (target "
-          f"{TARGETS['single']:,}), {bare:,.0f} steps/s unwrapped")
+    (made, made_cpu), (bare, bare_cpu) = single_rate(1000 if args.quick else 3000, repeat)
+    print(f"single env, mujoco: {made:,.0f} steps/s wall through gymnasium.make (target "
+          f"{TARGETS['single']:,}), {made_cpu:,.0f} per CPU second; unwrapped {bare:,.0f} "
+          f"wall, {bare_cpu:,.0f} per CPU second")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 
