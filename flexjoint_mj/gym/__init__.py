@@ -19,11 +19,15 @@ from __future__ import annotations
 
 import re
 
-import gymnasium
+try:
+    import gymnasium
+except ImportError as error:  # the optional extra is not installed
+    raise ImportError(f"flexjoint_mj.gym needs Gymnasium ({error}): install the extra, "
+                      "pip install 'flexjoint_mj[gym]'") from None
 
-from flexjoint_mj.gym.env import FlexJointEnv
-from flexjoint_mj.gym.policy import ControllerPolicy, as_policy
-from flexjoint_mj.gym.settings import (
+from flexjoint_mj.gym.env import FlexJointEnv  # noqa: E402  (after the check above)
+from flexjoint_mj.gym.policy import ControllerPolicy, as_policy  # noqa: E402
+from flexjoint_mj.gym.settings import (  # noqa: E402
     FEEDFORWARD_FIELDS,
     OBSERVATION_FIELDS,
     EnvSettings,
@@ -31,7 +35,7 @@ from flexjoint_mj.gym.settings import (
     TerminationLimits,
     env_settings,
 )
-from flexjoint_mj.gym.vector import FlexJointVectorEnv
+from flexjoint_mj.gym.vector import FlexJointVectorEnv  # noqa: E402
 
 __all__ = ["FlexJointEnv", "FlexJointVectorEnv", "as_policy", "ControllerPolicy",
            "EnvSettings", "RewardWeights", "TerminationLimits", "env_settings",

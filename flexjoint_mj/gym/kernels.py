@@ -127,6 +127,59 @@ def _error_figures(i, k, x, reference, figures):
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
+def _reset(i, memory, x0, sample, reference, feedforward, noise, noise_start, filters, line,
+           figures, ints, floats, obs, reward, flags, applied):
+    """Start environment i's episode at its initial state: memory, sensors, figures, obs."""
+    for c in range(N_MEMORY):
+        memory[i, c] = 0.0
+    for c in range(N_STATE):
+        memory[i, c] = x0[i, c]
+    memory[i, M_STEP] = floats[adv.S_PERIOD]
+    for c in range(N_FIGURES):
+        figures[i, c] = 0.0
+    sample[i] = 0
+    _read(i, 0, x0[i], noise, noise_start, filters, line, ints, floats)
+    _observe(i, 0, line, reference, feedforward, ints, floats, obs)
+    _error_figures(i, 0, x0[i], reference, figures)
+    reward[i] = 0.0
+    flags[i, 0], flags[i, 1] = False, False
+    applied[i, 0], applied[i, 1] = 0.0, 0.0
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _applied(i, k, limit, action, disturbance, figures, applied):
+    """The voltages environment i's plant holds over period k, and their change, V.
+
+    ``clip(a + d(t_k), ±limit)``, as the loop kernel places the disturbance; the clip,
+    the total variation and the last voltages enter the figures.
+    """
+    w1 = action[i, 0] + disturbance[k, 0]
+    w2 = action[i, 1] + disturbance[k, 1]
+    v1, v2 = _saturate(w1, limit), _saturate(w2, limit)
+    if v1 != w1 or v2 != w2:
+        figures[i, G_CLIPPED] += 1.0
+    change1, change2 = 0.0, 0.0
+    if k > 0:
+        change1, change2 = v1 - figures[i, G_LAST1], v2 - figures[i, G_LAST2]
+        figures[i, G_TV1] += abs(change1)
+        figures[i, G_TV2] += abs(change2)
+    figures[i, G_LAST1], figures[i, G_LAST2] = v1, v2
+    applied[i, 0], applied[i, 1] = v1, v2
+    return v1, v2, change1, change2
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
+def _diverged(x, norm_sq, floats):
+    """Whether the state ``x`` (its squared norm ``norm_sq``) is past a termination limit."""
+    bound = floats[F_BOUND]
+    angle, speed, current = floats[F_ANGLE_LIMIT], floats[F_SPEED_LIMIT], floats[F_CURRENT_LIMIT]
+    # NaN fails every comparison, so `not (... < ...)` also catches a non-finite state.
+    return not (norm_sq < bound * bound and abs(x[0]) < angle and abs(x[1]) < angle
+                and abs(x[4]) < speed and abs(x[5]) < speed and abs(x[8]) < current
+                and abs(x[9]) < current)
+
+
+@njit(cache=True, fastmath=False, error_model="numpy")
 def _block(first, last, thread, advance, memory, x0, plants, handles, models, work_shape,
            sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
            filters, line, figures, ints, floats, obs, reward, flags, applied):
@@ -136,7 +189,6 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
     call: views of the shared arrays would count references on them atomically, which two
     threads stepping neighbouring environments contend for.
     """
-    period = floats[adv.S_PERIOD]
     steps = ints[I_STEPS]
     x = np.empty(N_MEMORY)
     p = np.empty(plants.shape[1])
@@ -146,24 +198,11 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
     handle = np.empty(handles.shape[2], dtype=np.intp)
     loaded = -1  # the model whose handle is in `handle`
     work = np.empty((work_shape[0], work_shape[1]))
-    bound = floats[F_BOUND]
-    angle, speed, current = floats[F_ANGLE_LIMIT], floats[F_SPEED_LIMIT], floats[F_CURRENT_LIMIT]
+    angle = floats[F_ANGLE_LIMIT]
     for i in range(first, last):
         if reset[i]:
-            for c in range(N_MEMORY):
-                memory[i, c] = 0.0
-            for c in range(N_STATE):
-                memory[i, c] = x0[i, c]
-            memory[i, M_STEP] = period
-            for c in range(N_FIGURES):
-                figures[i, c] = 0.0
-            sample[i] = 0
-            _read(i, 0, x0[i], noise, noise_start, filters, line, ints, floats)
-            _observe(i, 0, line, reference, feedforward, ints, floats, obs)
-            _error_figures(i, 0, x0[i], reference, figures)
-            reward[i] = 0.0
-            flags[i, 0], flags[i, 1] = False, False
-            applied[i, 0], applied[i, 1] = 0.0, 0.0
+            _reset(i, memory, x0, sample, reference, feedforward, noise, noise_start, filters,
+                   line, figures, ints, floats, obs, reward, flags, applied)
             continue
         k = sample[i]
         if k >= steps or flags[i, 0]:
@@ -174,19 +213,8 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
             loaded = models[i]
             for c in range(handles.shape[2]):
                 handle[c] = handles[thread, loaded, c]
-        limit = p[_VLIM]
-        w1 = action[i, 0] + disturbance[k, 0]
-        w2 = action[i, 1] + disturbance[k, 1]
-        v1, v2 = _saturate(w1, limit), _saturate(w2, limit)
-        if v1 != w1 or v2 != w2:
-            figures[i, G_CLIPPED] += 1.0
-        change1, change2 = 0.0, 0.0
-        if k > 0:
-            change1, change2 = v1 - figures[i, G_LAST1], v2 - figures[i, G_LAST2]
-            figures[i, G_TV1] += abs(change1)
-            figures[i, G_TV2] += abs(change2)
-        figures[i, G_LAST1], figures[i, G_LAST2] = v1, v2
-        applied[i, 0], applied[i, 1] = v1, v2
+        v1, v2, change1, change2 = _applied(i, k, p[_VLIM], action, disturbance, figures,
+                                            applied)
         for c in range(N_MEMORY):
             x[c] = memory[i, c]
         advance(x, v1, v2, p, settings, handle, work)
@@ -197,10 +225,7 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
         norm_sq = 0.0
         for c in range(N_STATE):
             norm_sq += x[c] * x[c]
-        # NaN fails every comparison, so `not (... < ...)` also catches a non-finite state.
-        diverged = not (norm_sq < bound * bound and abs(x[0]) < angle and abs(x[1]) < angle
-                        and abs(x[4]) < speed and abs(x[5]) < speed and abs(x[8]) < current
-                        and abs(x[9]) < current)
+        diverged = _diverged(x, norm_sq, floats)
         if math.isfinite(norm_sq):
             e1, e2 = _error_figures(i, k, x, reference, figures)
             _read(i, k, x, noise, noise_start, filters, line, ints, floats)
@@ -318,7 +343,7 @@ def step_kernel(parallel: bool):
     the function type instead of specialising the kernel.
     """
     if not _compiled:
-        _kernel_cache.drop_stale((_block, step_envs),
+        _kernel_cache.drop_stale((_block, step_envs, _reset, _applied, _diverged),
                                  ("flexjoint_mj.twin.advance", "flexjoint_mj.twin.plant_kernels"),
                                  "gym_kernels.dependencies.sha256")
     if _block not in _compiled:
