@@ -302,3 +302,21 @@ def test_record_video_films_an_episode_headless(tmp_path, rendering):
     assert meta["size"] == (160, 120)
     assert len(frames) == 41  # the reset's frame and one per step
     assert max(np.ptp(f) for f in frames) > 50  # an image, not a blank
+
+
+def test_the_training_example_scores_gains_on_the_vector_env():
+    sys.path.insert(0, str(ROOT / "examples" / "gym"))
+    try:
+        import train_linear_policy as example
+    finally:
+        sys.path.remove(str(ROOT / "examples" / "gym"))
+    options = dict(example.ENV_OPTIONS, duration_s=0.3, limits={"angle_rad": 0.5})
+    env = gym.make_vec(fg.GENERIC_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                       **options)
+    gains = np.stack([example.START_MEAN, example.START_MEAN, -20.0 * example.START_MEAN])
+    figures = example.run_gains(env, gains, [1, 1, 1])
+    # Equal gains on equal draws score equally (exact: the same numbers); positive
+    # feedback throws the arm past the angle limit and scores -inf.
+    assert figures["return"][0] == figures["return"][1] and np.isfinite(figures["return"][0])
+    assert figures["return"][2] == -np.inf
+    assert 0.0 < figures["mrse"][0] < 0.1  # rad: the start tracks, sagging a few 0.01 rad

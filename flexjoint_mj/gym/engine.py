@@ -232,8 +232,9 @@ class EnvBatch:
 
     def seed(self, index: int, seed: int | None) -> np.random.Generator:
         """Give environment ``index`` a fresh generator from ``seed`` (None: from entropy)."""
-        self.rngs[index] = np.random.default_rng(seed)
-        return self.rngs[index]
+        rng = np.random.default_rng(seed)
+        self.rngs[index] = rng
+        return rng
 
     def _draw(self, indices) -> None:
         """Draw the plant and noise of each reset environment from its own generator."""

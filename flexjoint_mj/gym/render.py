@@ -9,6 +9,8 @@ as frames are asked for (the stream renders lazily), then a new stream starts.
 
 from __future__ import annotations
 
+from collections.abc import Generator, Iterator
+
 import numpy as np
 
 from flexjoint_mj.video import VideoSettings, render_frames
@@ -41,8 +43,9 @@ class EnvCamera:
             self.model = build_spec(params, scene=True, rotor_mount=rotor_mount).compile()
         width, height = size
         self.settings = VideoSettings(width=width, height=height)
-        self._frames = None
+        self._frames: Iterator[np.ndarray] | None = None
         self._row = FRAMES_PER_STREAM
+        self._last = np.zeros(10)  # the pose shown when a state is not finite
 
     def frame(self, state: np.ndarray, q_ref: np.ndarray, time_s: float) -> np.ndarray:
         """Return the frame of the plant ``state`` (10,) beside the reference ``q_ref`` (2,)."""
@@ -57,9 +60,10 @@ class EnvCamera:
             self._frames = iter(render_frames(self.model, self._qpos, ghost_qpos=self._ghost,
                                               captions=self._captions, settings=self.settings))
             self._row = 0
+        frames = self._frames
         state = np.array(state, dtype=float)
         if not np.all(np.isfinite(state)):
-            state = self._last if hasattr(self, "_last") else np.zeros(10)
+            state = self._last
         self._last = state
         ghost = state.copy()
         ghost[0:2] = q_ref
@@ -69,11 +73,11 @@ class EnvCamera:
         error = np.asarray(q_ref) - state[0:2]
         self._captions[row] = f"t = {time_s:5.3f} s   e = ({error[0]:+.4f}, {error[1]:+.4f}) rad"
         self._row += 1
-        return next(self._frames)
+        return next(frames)
 
     def close(self) -> None:
         """Release the renderer (a later frame makes a new one)."""
-        if self._frames is not None:
+        if isinstance(self._frames, Generator):  # the stream's generator holds the renderer
             self._frames.close()
-            self._frames = None
+        self._frames = None
         self._row = FRAMES_PER_STREAM

@@ -122,6 +122,7 @@ class FlexJointVectorEnv(VectorEnv):
         super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
         if options:
             raise ValueError(f"reset options {sorted(options)!r}: the environment takes none")
+        seeds: list[int | None]
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)):
