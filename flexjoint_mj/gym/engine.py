@@ -17,6 +17,7 @@ import math
 
 import numba
 import numpy as np
+from numba.extending import typeof_impl
 
 from flexjoint_mj.closed_loop import scenario_feedforward
 from flexjoint_mj.gym import kernels as kn
@@ -55,6 +56,13 @@ class _FunctionAddress:
 
     def __wrapper_address__(self) -> int:
         return self._address
+
+
+@typeof_impl.register(_FunctionAddress)
+def _typeof_function_address(value, context):
+    # Registered, numba types the argument at once; its generic path first tries (and
+    # fails) to read the object as a buffer, 9 µs of every call.
+    return value._numba_type_
 
 
 class _MujocoModels:
