@@ -169,9 +169,9 @@ def tracking_figures(controller: Any, scenario: Scenario | None = None, *,
                                 float(np.max(np.abs(fine.error[after])))}
     figures["holding"] = loop_figures(_run(controller, with_start(scenario, "holding"),
                                            plant="mujoco"), 0)
-    plants = [PAPER_PLANT] + [dataclasses.replace(PAPER_PLANT,
-                                                  K=tuple(k * (1.0 + i * 1e-9)
-                                                          for k in PAPER_PLANT.K))
+    k1, k2 = PAPER_PLANT.K
+    plants = [PAPER_PLANT] + [dataclasses.replace(PAPER_PLANT, K=(k1 * (1.0 + i * 1e-9),
+                                                                  k2 * (1.0 + i * 1e-9)))
                               for i in range(1, NUDGES + 1)]
     nudged = _run(controller, scenario, params=plants, count=len(plants), record=False)
     twin = float(nudged.mrse[0])

@@ -125,12 +125,13 @@ def motor_equations(model: PlantParams) -> tuple[MotorEquation, MotorEquation]:
     tuple of MotorEquation
         Joint 1's and joint 2's.
     """
-    return tuple(
+    first, second = (
         MotorEquation(inertia_v_s2_per_rad=model.R[j] * model.J[j] / model.Km[j],
                       damping_v_s_per_rad=model.R[j] * model.B[j] / model.Km[j] + model.Kb[j],
                       spring_v_per_rad=model.R[j] * model.r[j] * model.K[j] / model.Km[j],
                       gear_ratio=model.r[j])
         for j in (0, 1))
+    return first, second
 
 
 def filter_coefficient(period_s: float) -> float:

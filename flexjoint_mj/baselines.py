@@ -108,6 +108,8 @@ class PDController:
     model: PlantParams = PAPER_PLANT
     feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    # ((kp, kd), (kp, kd)) as one array for pd_voltages, made by __post_init__.
+    _gains: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
 
     kind = "pd"
 
@@ -190,7 +192,8 @@ class PDController:
                 gains.append(PDGains(joint["kp"], joint["kd"]))
             except ValueError as error:
                 raise ValueError(f"joints[{index}].{error}") from None
-        return cls(joints=tuple(gains), gravity_compensation=compensation)
+        first, second = gains
+        return cls(joints=(first, second), gravity_compensation=compensation)
 
 
 def pd_voltages(gains, z1, z2, u_kind, limit_v: float) -> np.ndarray:

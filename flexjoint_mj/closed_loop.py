@@ -226,7 +226,7 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     state[0] = x
     sensors = IDEAL if sensors is None else sensors
     reader = None if sensors.ideal else SensorReader(sensors, period, rows)
-    sensed = None if reader is None else np.full((rows, 10), np.nan)
+    sensed = np.full((rows, 10), np.nan)  # what the sensors read; unused when ideal
     if reader is not None:
         sensed[0] = reader.read(0, x)
     # The whole (measured) state goes through the delay line; the controller reads q and
@@ -320,7 +320,8 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         "samples": rows,
         "delay_s": float(delay_s),
         "delay_steps": delay_steps,
-        "disturbance": disturbance.to_dict() if hasattr(disturbance, "to_dict") else None,
+        "disturbance": (disturbance.to_dict()  # type: ignore[union-attr]
+                        if hasattr(disturbance, "to_dict") else None),
         "feedforward": mode,
         "integral_gain": gains.tolist(),
         # The adaptive feed-forward's final estimate of each motor's (a, b, c).
@@ -339,7 +340,7 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         time_s=time_s, q_ref=q_ref, dq_ref=dq_ref, state=state, measured=measured,
         voltage=voltage, controller_voltage=u_ctrl, fuzzy_inputs=inputs,
         scenario=scenario.name, meta=meta, diverged=stop_reason is not None,
-        sensed=None if sensed is None else sensed[:, [0, 1, 2, 3, 4, 5]],
+        sensed=None if reader is None else sensed[:, [0, 1, 2, 3, 4, 5]],
     )
 
 

@@ -102,7 +102,7 @@ def _from_jet(jet: np.ndarray) -> np.ndarray:
 def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The jet of ``a·b`` (Cauchy product of the coefficients)."""
     out = np.zeros(np.broadcast_shapes(a.shape, b.shape))
-    for k in range(out.shape[0]):
+    for k in range(len(out)):
         for i in range(k + 1):
             out[k] = out[k] + a[i] * b[k - i]
     return out

@@ -522,7 +522,7 @@ def compute_metrics(trajectory, settings=None) -> Metrics:
     """
     arrays = metric_arrays(trajectory.time_s, trajectory.q_ref, trajectory.dq_ref,
                            trajectory.q, trajectory.dq, trajectory.voltage, settings)
-    values = {name: (float(value) if value.ndim == 0 else _pair(value))
+    values: dict[str, Any] = {name: (float(value) if value.ndim == 0 else _pair(value))
               for name, value in arrays.items()}
     step = is_set_point(trajectory.q_ref)
     return Metrics(diverged=bool(trajectory.diverged),

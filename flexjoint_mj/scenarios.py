@@ -193,6 +193,9 @@ class _KnotPath:
     """
 
     _STEP: Mapping[int, float] = {}
+    # Fields of each subclass (a frozen dataclass), declared here for the type checker.
+    times_s: tuple[float, ...]
+    positions_rad: tuple[float, ...]
 
     def __post_init__(self) -> None:
         owner = type(self).__name__

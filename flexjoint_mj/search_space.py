@@ -146,6 +146,15 @@ class UnitBox:
     """
 
     @property
+    def dims(self) -> int:
+        """Coordinates of the box (the subclass's count)."""
+        raise NotImplementedError
+
+    def encode(self, vectors: Any) -> np.ndarray:
+        """Return the unit-box coordinates of controller vectors (the subclass's map)."""
+        raise NotImplementedError
+
+    @property
     def lower(self) -> np.ndarray:
         """Lower bounds of the swarm's box, shape ``(dims,)`` (all zeros)."""
         return np.zeros(self.dims)

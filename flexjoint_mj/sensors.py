@@ -352,7 +352,7 @@ class SensorReader:
         self._noise = noise_samples(settings, samples)
         self._alpha = (None if settings.speed_cutoff_hz is None
                        else filter_coefficient(settings.speed_cutoff_hz, self.period_s))
-        self._angle = None
+        self._angle: np.ndarray | None = None
         self._speed = np.zeros(2)
 
     def read(self, k: int, x: np.ndarray) -> np.ndarray:

@@ -216,7 +216,9 @@ class Trajectory:
         suffix = path.suffix.lower()
         if suffix == ".npz":
             with atomic_write(path, "wb") as handle:
-                np.savez(handle, header=np.array(json.dumps(self._header())), **self._arrays())
+                arrays = {"header": np.array(json.dumps(self._header())), **self._arrays()}
+                # numpy's stub cannot tell these names from savez's own keywords.
+                np.savez(handle, **arrays)  # type: ignore[arg-type]
         elif suffix == ".csv":
             names, columns = self._csv_columns()
             buffer = io.StringIO()

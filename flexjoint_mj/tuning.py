@@ -264,7 +264,7 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                        threads=threads, plant=plant, rotor_mount=rotor_mount,
                        integrator=integrator, sensors=IDEAL if sensors is None else sensors,
                        integral_gain=check_integral_gain(integral_gain))
-    best = {"costs": None}
+    best: dict[str, np.ndarray | None] = {"costs": None}
     if executor is not None:
         # The workers use their own threads (one each on a local cluster).
         shared = executor.share(dataclasses.replace(setup, threads=executor.worker_threads))

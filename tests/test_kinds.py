@@ -194,3 +194,19 @@ def test_feedforward_travels_with_the_file(name, tmp_path):
     # "reference" (the default) is the flatness feed-forward itself
     assert controller_from_dict({**data, "feedforward_start": "reference"}).feedforward \
         == "flatness"
+
+
+@pytest.mark.parametrize("name", ["t1", "it2"])
+def test_a_fuzzy_kind_plots_what_its_parameters_mean(name, tmp_path):
+    from PIL import Image
+
+    from flexjoint_mj.controllers import shipped_controller
+
+    kind = get_kind(name)
+    path = tmp_path / "mf.png"
+    kind.plot_parameters(shipped_controller(name, "tracking"), path)
+    with Image.open(path) as image:  # a drawn figure, not an empty canvas
+        low, high = image.convert("L").getextrema()
+        assert image.format == "PNG" and high - low > 100
+    # A kind without such a figure says so with None.
+    assert get_kind("pd").plot_parameters is None

@@ -177,6 +177,7 @@ def _joint_from_vector(kind: str, v: Any, where: str, type_reduction: str,
     mf = check_vector(items[:size], kind, where=where)
     scales = [_scaling(items[size + i], f"{where}[{size + i}] ({name})")
               for i, name in enumerate(SCALING_NAMES)]
+    flc: T1FLC | IT2FLC
     if kind == "it2":
         flc = IT2FLC(tuple(mf), rules=rules, type_reduction=type_reduction)
     else:
@@ -241,7 +242,8 @@ class FuzzyController:
                 "FuzzyController.joints have different rule bases: both joints must use "
                 "the same one (they are evaluated together)"
             )
-        if first.kind == "it2" and first.type_reduction != second.type_reduction:
+        if (isinstance(first, IT2FLC) and isinstance(second, IT2FLC)
+                and first.type_reduction != second.type_reduction):
             raise ValueError(
                 f"FuzzyController.joints use type reducers {first.type_reduction!r} and "
                 f"{second.type_reduction!r}: both joints must use the same one"
@@ -257,7 +259,7 @@ class FuzzyController:
             array.flags.writeable = False
         object.__setattr__(self, "_params", params)
         object.__setattr__(self, "_scales", scales)
-        method = _method_code(first.type_reduction) if first.kind == "it2" else 0
+        method = _method_code(first.type_reduction) if isinstance(first, IT2FLC) else 0
         object.__setattr__(self, "_method", method)
 
     # -- description ----------------------------------------------------------------
@@ -321,8 +323,9 @@ class FuzzyController:
         if single is not None:
             return self._compiled_step(*single)
         x = self.scaled_inputs(q_ref, dq_ref, q, dq)
-        if self.kind == "it2":
-            y = it2_output(self._params, x[..., 0], x[..., 1], self.rules, self.type_reduction)
+        reducer = self.type_reduction
+        if reducer is not None:
+            y = it2_output(self._params, x[..., 0], x[..., 1], self.rules, reducer)
         else:
             y = t1_output(self._params, x[..., 0], x[..., 1], self.rules)
         return np.clip(self._scales[:, 2] * y, -self.voltage_limit, self.voltage_limit)
@@ -390,7 +393,8 @@ class FuzzyController:
                 joints.append(_joint_from_vector(kind, part, "v", type_reduction, rules))
             except ValueError as error:
                 raise ValueError(_shift_index(str(error), j * per_joint)) from None
-        return cls(tuple(joints), voltage_limit=voltage_limit)
+        first, second = joints
+        return cls((first, second), voltage_limit=voltage_limit)
 
     def to_dict(self) -> dict[str, Any]:
         """Return the parameter-file form (contract): ``{"controller", "joints": [...]}``.
@@ -468,12 +472,14 @@ class FuzzyController:
                     raise ValueError(f"{where}: missing key {key!r}")
             mf = check_vector(joint["mf"], kind, where=f"{where}.mf")
             scales = [_scaling(joint[name], f"{where}.{name}") for name in SCALING_NAMES]
+            flc: T1FLC | IT2FLC
             if kind == "it2":
                 flc = IT2FLC(tuple(mf), rules=rules, type_reduction=type_reduction)
             else:
                 flc = T1FLC(tuple(mf), rules=rules)
             joints.append(JointController(flc, *scales))
-        return cls(tuple(joints), voltage_limit=voltage_limit)
+        first, second = joints
+        return cls((first, second), voltage_limit=voltage_limit)
 
 
 def _method_code(type_reduction: str) -> int:

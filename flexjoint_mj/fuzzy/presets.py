@@ -100,12 +100,13 @@ class Preset:
                 f"kind = {kind!r}: the presets hold the paper's fuzzy controllers; use "
                 "'t1' or 'it2'"
             )
+        flc: T1FLC | IT2FLC
         if kind == "it2":
             flc = IT2FLC(DEFAULT_IT2_MF, type_reduction=type_reduction)
         else:
             flc = T1FLC(DEFAULT_T1_MF)
-        scaling = self.it2 if kind == "it2" else self.t1
-        return FuzzyController(tuple(JointController(flc, *k) for k in scaling),
+        first, second = self.it2 if kind == "it2" else self.t1
+        return FuzzyController((JointController(flc, *first), JointController(flc, *second)),
                                voltage_limit=voltage_limit)
 
 
@@ -144,7 +145,8 @@ def preset(name: str, kind: str = "it2", *, type_reduction: str = "km",
 
 
 def _inverse_k2(scaling: tuple[Scaling, Scaling]) -> tuple[Scaling, Scaling]:
-    return tuple((k1, 1.0 / k2, k0) for k1, k2, k0 in scaling)
+    (a1, a2, a0), (b1, b2, b0) = scaling
+    return (a1, 1.0 / a2, a0), (b1, 1.0 / b2, b0)
 
 
 # Table 3: (k1, k2, k0) for joint 1 and (k'1, k'2, k'0) for joint 2.

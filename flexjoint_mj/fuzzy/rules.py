@@ -137,7 +137,8 @@ def _rows(name: str, value: Any, width: int) -> tuple[tuple[Any, ...], ...]:
 
 
 def _label(where: str, value: Any) -> int:
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or not 0 <= value <= 2:
+    if (isinstance(value, bool) or not isinstance(value, numbers.Integral)
+            or not 0 <= int(value) <= 2):
         raise ValueError(
             f"RuleBase.{where} = {value!r}: a set label must be 0 (N), 1 (Z) or 2 (P)"
         )
@@ -169,7 +170,7 @@ def _paper_rules() -> RuleBase:
     )
     return RuleBase(
         antecedents=tuple((first, second) for first, second, *_ in table),
-        consequents=tuple(tuple(row[2:]) for row in table),
+        consequents=tuple((c1, c2, c0) for _, _, c1, c2, c0 in table),
     )
 
 

@@ -105,7 +105,8 @@ def it2_decomposition(mf: Any, x1: Any, x2: Any, rules: RuleBase = PAPER_RULES,
         # point, eq. 16) and of yr (upper from its switch point on, eq. 17 corrected),
         # taken from the enumeration itself: re-deriving them by comparing consequents
         # with yl and yr would misplace a rule whose consequent equals an end to rounding.
-        (_, fl, fu), order, left_k, right_k = exact_switch_points(table)
+        ordered, order, left_k, right_k = exact_switch_points(table)
+        fl, fu = ordered[1], ordered[2]
         index = np.arange(len(rules))[:, None]
         left = np.where(index <= left_k, fu, fl)
         right = np.where(index >= right_k, fu, fl)

@@ -147,7 +147,7 @@ class ControllerKind:
         ``describe(controller) -> dict`` of named, JSON-ready values for reports
         (scaling factors, gains); None: the vector by :attr:`per_joint_names`.
     plot_parameters : callable or None
-        ``plot_parameters(controller) -> matplotlib Figure`` of what the parameters
+        ``plot_parameters(controller, path)`` writes a PNG of what the parameters
         mean (the fuzzy kinds' membership functions); None: no such figure.
     swarm_options : callable or None
         ``swarm_options(**options) -> dict``: options the swarm's twin may evaluate in
@@ -166,7 +166,7 @@ class ControllerKind:
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     check_options: Callable[..., dict] | None = None
     describe: Callable[[Any], dict] | None = None
-    plot_parameters: Callable[[Any], Any] | None = None
+    plot_parameters: Callable[[Any, Any], None] | None = None
     swarm_options: Callable[..., dict] | None = None
 
     def __post_init__(self) -> None:

@@ -18,6 +18,7 @@ compiles nothing (the twin's compiled laws load on first use).
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import numpy as np
@@ -59,10 +60,11 @@ def _fuzzy_check_vectors(kind: str):
                 f"{float(gains[b, joint, i])!r} must be > 0 (eq. 31, 23 scaling factors)"
             )
         mf = blocks[:, :, :mf_size]
-        for b in np.flatnonzero(~_membership_ok(kind, mf)):
+        for bad in np.flatnonzero(~_membership_ok(kind, mf)):
             for joint in range(2):
                 # The fuzzy package's own check words the message.
-                check_vector(mf[b, joint], kind, where=f"controller {b}: joint {joint + 1} mf")
+                check_vector(mf[bad, joint], kind,
+                             where=f"controller {bad}: joint {joint + 1} mf")
             raise ValueError(f"controller {b}: invalid membership parameters")
 
     return check
@@ -130,10 +132,10 @@ def _it2_swarm_options(*, type_reduction: str, rules: RuleBase) -> dict[str, Any
     return {"type_reduction": fast, "rules": rules}
 
 
-def _plot_membership(controller: FuzzyController):
+def _plot_membership(controller: FuzzyController, path: str | os.PathLike[str]) -> None:
     from flexjoint_mj.fuzzy.plots import plot_membership
 
-    return plot_membership(controller)
+    plot_membership(controller, path)
 
 
 def _describe_fuzzy(controller: FuzzyController) -> dict[str, Any]:

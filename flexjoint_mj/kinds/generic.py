@@ -313,7 +313,7 @@ class JointLawController:
                 and self.integral_gain == other.integral_gain
                 and np.array_equal(self.values, other.values))
 
-    __hash__ = None  # equal controllers hold equal arrays, which do not hash
+    __hash__ = None  # type: ignore[assignment]  # equal controllers hold equal arrays, which do not hash
 
     def __reduce__(self):
         # By the kind's name: a pickled controller is rebuilt from the registry.

@@ -15,6 +15,7 @@ import json
 import pathlib
 import zipfile
 from collections.abc import Iterator
+from typing import Any
 
 import numpy as np
 
@@ -264,7 +265,7 @@ def load_checkpoint(path: pathlib.Path, settings: dict, rng: np.random.Generator
         swarm = _swarm(header, arrays, settings)
     except CheckpointError as error:
         raise _damaged(path, str(error)) from None
-    state = header.get("rng_state")
+    state: Any = header.get("rng_state")
     try:
         probe = np.random.default_rng()
         probe.bit_generator.state = state
