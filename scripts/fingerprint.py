@@ -10,6 +10,11 @@ the analytic and MuJoCo plants, the presets, and one short swarm.
     ... change ...
     python scripts/fingerprint.py > after.json && cmp before.json after.json
 
+Across machines or builds the numbers are not owed to the bit (docs/reproducibility.md):
+``--compare A.json B.json`` prints, for each group of keys (``twin/it2/tracking``,
+``loop/mujoco``, ``tune/pd``, ...), how many values differ and the largest relative
+difference, so that what is machine-bound shows apart from what carries.
+
 ``--integrator rk4`` runs every plant with the fixed 0.5 ms RK4 of the first releases
 (the default is the plants' own default): its output is comparable with that of a
 version from before the adaptive scheme.
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pathlib
 import sys
 
 import numpy as np
@@ -28,11 +34,45 @@ def _hex(values) -> list[str]:
     return [float(v).hex() for v in np.asarray(values, dtype=float).ravel()]
 
 
+def _group(key: str) -> str:
+    parts = key.split("/")
+    return "/".join(parts[:3] if parts[0] in ("twin", "loop") else parts[:2])
+
+
+def compare(first: dict, second: dict) -> list[tuple[str, int, int, float]]:
+    """Per group of keys: values compared, values that differ, largest relative difference.
+
+    The relative difference of two values is ``|a - b| / max(|a|, |b|)``: 0 where they
+    are equal (both NaN included), 1 where only one is finite.
+    """
+    rows: dict[str, list[float]] = {}
+    for key in sorted(set(first) | set(second)):
+        if key not in first or key not in second:
+            raise ValueError(f"{key!r} is in one fingerprint only: compare runs of one version")
+        a = np.array([float.fromhex(v) for v in first[key]])
+        b = np.array([float.fromhex(v) for v in second[key]])
+        same = (a == b) | (np.isnan(a) & np.isnan(b))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rel = np.abs(a - b) / np.maximum(np.abs(a), np.abs(b))
+        rel = np.where(same, 0.0, np.where(np.isfinite(rel), rel, 1.0))
+        rows.setdefault(_group(key), []).extend(rel.tolist())
+    return [(group, len(values), int(np.count_nonzero(values)), max(values))
+            for group, values in rows.items()]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description="Fingerprint of the package's numbers.")
     parser.add_argument("--integrator", choices=("auto", "ark", "rk4"), default=None,
                         help="the plants' integrator (default: their own default)")
+    parser.add_argument("--compare", nargs=2, metavar=("A.json", "B.json"),
+                        help="compare two fingerprints group by group instead of making one")
     args = parser.parse_args()
+    if args.compare:
+        first, second = (json.loads(pathlib.Path(path).read_text()) for path in args.compare)
+        print(f"{'group':34} {'values':>6} {'differ':>6} {'max rel. diff':>13}")
+        for group, count, differ, worst in compare(first, second):
+            print(f"{group:34} {count:6d} {differ:6d} {worst:13.2e}")
+        return 0
     # Versions before the adaptive scheme take no integrator keyword: pass none unless asked.
     chosen = {} if args.integrator is None else {"integrator": args.integrator}
 
