@@ -308,7 +308,12 @@ def test_csv_holds_every_column_to_full_precision(tmp_path):
     # Exact: %.17g round-trips every double.
     np.testing.assert_array_equal(table[:, 5:15], trajectory.state)
     np.testing.assert_array_equal(table[:, names.index("voltage1")], trajectory.voltage[:, 0])
-    np.testing.assert_array_equal(table[:, -4:], trajectory.fuzzy_inputs.reshape(-1, 4))
+    inputs = [names.index(f"x{i}_joint{j}") for j in (1, 2) for i in (1, 2)]
+    np.testing.assert_array_equal(table[:, inputs], trajectory.fuzzy_inputs.reshape(-1, 4))
+    # The run's channels (what an identification reads) close the table.
+    assert names[-6:] == ["q_measured1", "q_measured2", "qm_measured1", "qm_measured2",
+                          "current1", "current2"]
+    np.testing.assert_array_equal(table[:, -2:], trajectory.state[:, 8:10])
 
 
 def test_a_failed_save_keeps_the_old_file_and_leaves_no_temporary(tmp_path, monkeypatch):
