@@ -847,6 +847,32 @@ def test_the_shipped_report_is_rederived_by_simulate(kind, tmp_path):
     # A report from before the adaptive scheme records no integrator: it ran fixed
     # 0.5 ms RK4, which simulate reproduces with --integrator rk4.
     integrator = results["meta"].get("integrator", "rk4")
-    # Tolerance as above: rounding between two implementations of the same loop.
+    # The cell was computed on the machine that made the report, so its last bits are
+    # that machine's. How far another machine's rounding can move it is the loop's own
+    # property: the paper's IT2 chatters, and a stiffness changed by 1e-12 moves its
+    # MRSE by about 1e-6 (measured), while the PD's moves by 1e-12. The figure must lie
+    # within that scatter (at least 1e-9, rounding between two implementations); a
+    # change of the model or the loop moves it by orders more.
+    cell = _table5_cell(results, kind, 2.0)
     assert _simulated_mrse(tmp_path, shipped, 2.0, integrator) == pytest.approx(
-        _table5_cell(results, kind, 2.0), rel=1e-9)
+        cell, rel=max(1e-9, _rounding_scatter(shipped, integrator)))
+
+
+def _rounding_scatter(params_file, integrator) -> float:
+    """Largest relative move of the set point's MRSE (2 V pulses) under 1e-12 nudges of K.
+
+    Measured on the twin, the same loop as the per-step one to rounding, in one batch.
+    """
+    from flexjoint_mj.kinds.files import load_controller
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.signals import Disturbance
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    controller = load_controller(params_file)
+    plants = [dataclasses.replace(PAPER_PLANT, K=tuple(k * (1.0 + i * 1e-12)
+                                                       for k in PAPER_PLANT.K))
+              for i in (0, -1, 1, 2)]
+    batch = ControllerBatch.from_controllers([controller] * len(plants))
+    mrse = simulate_batch(batch, get_scenario("setpoint"), disturbance=Disturbance(2.0),
+                          params=plants, integrator=integrator).mrse
+    return float(np.max(np.abs(mrse[1:] / mrse[0] - 1.0)))
