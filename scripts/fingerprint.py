@@ -3,8 +3,9 @@
 Run before and after a change that must not alter any number (a refactor), then
 compare the two files: every value is written with ``float.hex`` so that equality
 means bit for bit. It covers the shipped tunings on every scenario on the twin
-(with and without disturbance, delay and a perturbed plant), the per-step loops on
-the analytic and MuJoCo plants, the presets, and one short swarm.
+(with and without disturbance, delay and a perturbed plant), the shipped deployable
+set on its own scenarios on the twin and on MuJoCo, the per-step loops on the analytic
+and MuJoCo plants, the presets, and one short swarm per kind.
 
     python scripts/fingerprint.py > before.json
     ... change ...
@@ -36,7 +37,7 @@ def _hex(values) -> list[str]:
 
 def _group(key: str) -> str:
     parts = key.split("/")
-    return "/".join(parts[:3] if parts[0] in ("twin", "loop") else parts[:2])
+    return "/".join(parts[:3] if parts[0] in ("twin", "loop", "deployable") else parts[:2])
 
 
 def compare(first: dict, second: dict) -> list[tuple[str, int, int, float]]:
@@ -58,6 +59,32 @@ def compare(first: dict, second: dict) -> list[tuple[str, int, int, float]]:
         rows.setdefault(_group(key), []).extend(rel.tolist())
     return [(group, len(values), int(np.count_nonzero(values)), max(values))
             for group, values in rows.items()]
+
+
+def _deployable(out: dict, chosen: dict) -> None:
+    """The shipped deployable set, each on its scenario as it ships (its sensors too)."""
+    import flexjoint_mj.controllers as controllers_module
+
+    folder = controllers_module.TUNED_DIR / "deployable"
+    if not folder.is_dir():  # the first release had no deployable set
+        return
+    from flexjoint_mj.scenarios import get_scenario
+    from flexjoint_mj.sensors import SensorSettings
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    for path in sorted(folder.glob("*/*.json")):
+        controller = controllers_module.load_controller(path)
+        settings = json.loads(path.read_text())["meta"].get("settings", {})
+        sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings
+                   else None)
+        batch = ControllerBatch.from_controllers([controller])
+        for plant in ("twin", "mujoco"):
+            result = simulate_batch(batch, get_scenario(path.parent.name), record=True,
+                                    sensors=sensors, plant=plant, **chosen)
+            key = f"deployable/{path.parent.name}/{path.stem}/{plant}"
+            out[key + "/mrse"] = _hex(result.mrse)
+            out[key + "/state_last"] = _hex(result.state[..., -1, :])
+            out[key + "/voltage_sum"] = _hex(np.nansum(result.voltage, axis=(-2, -1)))
 
 
 def main() -> int:
@@ -120,6 +147,7 @@ def main() -> int:
             out[f"loop/{plant_name}/{name}/state_last"] = _hex(trajectory.state[-1])
             out[f"loop/{plant_name}/{name}/voltage"] = _hex(
                 np.sum(trajectory.voltage, axis=0))
+    _deployable(out, chosen)
     for reading in ("table3", "table3-inverse-k2"):
         for kind in ("t1", "it2"):
             batch = ControllerBatch.from_controllers([preset(reading, kind)])
