@@ -216,9 +216,11 @@ class Trajectory:
         suffix = path.suffix.lower()
         if suffix == ".npz":
             with atomic_write(path, "wb") as handle:
-                arrays = {"header": np.array(json.dumps(self._header())), **self._arrays()}
-                # numpy's stub cannot tell these names from savez's own keywords.
-                np.savez(handle, **arrays)  # type: ignore[arg-type]
+                # Any: numpy's stubs (some versions) cannot tell these names from savez's
+                # own keywords.
+                arrays: dict[str, Any] = {"header": np.array(json.dumps(self._header())),
+                                          **self._arrays()}
+                np.savez(handle, **arrays)
         elif suffix == ".csv":
             names, columns = self._csv_columns()
             buffer = io.StringIO()
