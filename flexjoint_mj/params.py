@@ -24,7 +24,7 @@ from typing import Any
 
 from flexjoint_mj.signals import as_finite
 
-__all__ = ["PlantParams", "PAPER_PLANT", "PER_JOINT_FIELDS", "read_plant_file"]
+__all__ = ["PlantParams", "PAPER_PLANT", "PER_JOINT_FIELDS", "read_plant_file", "plant_from_data"]
 
 Pair = tuple[float, float]
 
@@ -225,23 +225,48 @@ def read_plant_file(path: str | os.PathLike) -> PlantParams:
                          f"{error.lineno}, column {error.colno})") from None
     except ValueError as error:
         raise ValueError(f"plant file {path}: {error}") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"plant file {path}: holds a JSON {type(data).__name__}; give an "
+    try:
+        return plant_from_data(data)
+    except ValueError as error:
+        raise ValueError(f"plant file {path}: {error}") from None
+
+
+def plant_from_data(data: Any) -> PlantParams:
+    """Return the plant a decoded plant-file object describes (the checks of a plant file).
+
+    The one reading of a plant file's content: :func:`read_plant_file` after decoding
+    the file, and a controller parameter file's ``"model"``
+    (:mod:`flexjoint_mj.kinds.files`).
+
+    Parameters
+    ----------
+    data : object
+        The decoded JSON: an object of :class:`PlantParams` field names, pairs as
+        two-element lists (or one number for both joints); a field left out keeps the
+        paper's value.
+
+    Returns
+    -------
+    PlantParams
+
+    Raises
+    ------
+    ValueError
+        One line saying what is wrong: not an object, an unknown field, a value that is
+        not a number, a pair of the wrong length, or a constant out of its range.
+    """
+    if not isinstance(data, Mapping):
+        raise ValueError(f"holds a JSON {type(data).__name__}; give an "
                          "object of PlantParams fields, e.g. {\"m\": [1.0, 3.0]}")
     known = {f.name for f in dataclasses.fields(PlantParams)}
     for name, value in data.items():
         if name not in known:
             continue  # PlantParams.from_dict names every unknown field at once
         if name in PER_JOINT_FIELDS and isinstance(value, list) and len(value) != 2:
-            raise ValueError(f"plant file {path}: {name} has {len(value)} values; give "
-                             "[joint 1, joint 2]")
+            raise ValueError(f"{name} has {len(value)} values; give [joint 1, joint 2]")
         if name not in PER_JOINT_FIELDS and isinstance(value, (list, dict)):
-            raise ValueError(f"plant file {path}: {name} is one number for the plant, "
-                             f"not {json.dumps(value)}")
-    try:
-        return PlantParams.from_dict(data)
-    except ValueError as error:
-        raise ValueError(f"plant file {path}: {error}") from None
+            raise ValueError(f"{name} is one number for the plant, not {json.dumps(value)}")
+    return PlantParams.from_dict(data)
 
 
 PAPER_PLANT = PlantParams()
