@@ -26,7 +26,7 @@ import numpy as np
 from flexjoint_mj.dynamics import gravity_vector
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
-from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 
 __all__ = ["PDGains", "PDController", "gravity_voltage", "pd_voltages"]
 
@@ -93,7 +93,10 @@ class PDController:
     voltage_limit : float
         Output saturation, V (section 7: ±40 V).
     model : PlantParams
-        Plant constants used by the gravity compensation.
+        The plant this controller believes in: the constants of its gravity
+        compensation and, wherever it runs, of its feed-forward, planned start and
+        observer (:func:`flexjoint_mj.kinds.files.controller_model`); the paper's by
+        default, never the simulated plant's.
     feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
         Reference feed-forward added to this controller's voltage wherever it runs
         (:mod:`flexjoint_mj.feedforward`).
@@ -120,6 +123,7 @@ class PDController:
         object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
         object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
+        check_plant(self.model)
         if not (math.isfinite(self.voltage_limit) and self.voltage_limit > 0.0):
             raise ValueError(f"voltage_limit = {self.voltage_limit!r}: must be > 0")
         object.__setattr__(self, "_gains", np.array([[j.kp, j.kd] for j in joints]))

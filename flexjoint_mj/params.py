@@ -24,7 +24,8 @@ from typing import Any
 
 from flexjoint_mj.signals import as_finite
 
-__all__ = ["PlantParams", "PAPER_PLANT", "PER_JOINT_FIELDS", "read_plant_file", "plant_from_data"]
+__all__ = ["PlantParams", "PAPER_PLANT", "PER_JOINT_FIELDS", "read_plant_file", "plant_from_data",
+           "plant_file_data", "check_plant"]
 
 Pair = tuple[float, float]
 
@@ -270,3 +271,47 @@ def plant_from_data(data: Any) -> PlantParams:
 
 
 PAPER_PLANT = PlantParams()
+
+
+def plant_file_data(params: PlantParams) -> dict[str, Any]:
+    """Return the plant-file object of ``params``: the fields that differ from the paper's.
+
+    What :func:`plant_from_data` (and :func:`read_plant_file` of the file written from
+    it) reads back as ``params`` exactly: a field left out keeps the paper's value, and
+    JSON keeps every float64. The paper's plant is ``{}``.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The plant.
+
+    Returns
+    -------
+    dict
+        Field name to value (pairs as two-element lists), in the field order.
+    """
+    paper = PAPER_PLANT.to_dict()
+    return {name: value for name, value in check_plant(params).to_dict().items()
+            if value != paper[name]}
+
+
+def check_plant(value: Any, name: str = "model") -> PlantParams:
+    """Return ``value`` if it is a :class:`PlantParams`.
+
+    Parameters
+    ----------
+    value : object
+        What was given.
+    name : str
+        Its name in the message.
+
+    Raises
+    ------
+    ValueError
+        If it is anything else (a plant file's path must be read first:
+        :func:`read_plant_file`).
+    """
+    if not isinstance(value, PlantParams):
+        raise ValueError(f"{name} is a {type(value).__name__}: give PlantParams (a plant "
+                         "file reads into one with flexjoint_mj.params.read_plant_file)")
+    return value

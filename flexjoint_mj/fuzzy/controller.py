@@ -29,7 +29,7 @@ from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.systems import IT2FLC, T1FLC
 from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS, check_type_reduction
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
-from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 
 __all__ = ["JointController", "FuzzyController", "SCALING_NAMES", "FLC_CLASSES"]
 
@@ -203,6 +203,10 @@ class FuzzyController:
         Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
         after this law (keyword; :mod:`flexjoint_mj.integral`). Default ``(0, 0)``,
         none, the paper's.
+    model : PlantParams
+        The plant this controller believes in (keyword): the constants of its
+        feed-forward, planned start and observer wherever it runs, never the simulated
+        plant's (:func:`flexjoint_mj.kinds.files.controller_model`). Default the paper's.
 
     Notes
     -----
@@ -215,6 +219,7 @@ class FuzzyController:
     voltage_limit: float = dataclasses.field(default=PAPER_PLANT.voltage_limit, kw_only=True)
     feedforward: str = dataclasses.field(default="none", kw_only=True)
     integral_gain: tuple[float, float] = dataclasses.field(default=NO_INTEGRAL, kw_only=True)
+    model: PlantParams = dataclasses.field(default=PAPER_PLANT, kw_only=True)
     _params: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _scales: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _method: int = dataclasses.field(init=False, repr=False, compare=False)
@@ -253,6 +258,7 @@ class FuzzyController:
                            _voltage_limit(self.voltage_limit, "FuzzyController.voltage_limit"))
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
         object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
+        check_plant(self.model)
         params = np.stack([j.flc.to_vector() for j in joints])
         scales = np.array([[j.k1, j.k2, j.k0] for j in joints])
         for array in (params, scales):

@@ -17,11 +17,13 @@ from flexjoint_mj.kinds.base import ControllerKind, TwinLaw
 from flexjoint_mj.kinds.files import (
     ParameterFileError,
     controller_from_dict,
+    controller_model,
     controller_to_dict,
     file_data,
     load_controller,
     save_controller,
     with_feedforward,
+    with_model,
 )
 from flexjoint_mj.kinds.generic import JointLawController, joint_law_kind
 from flexjoint_mj.kinds.registry import (
@@ -46,9 +48,11 @@ __all__ = [
     "register_kind",
     "ParameterFileError",
     "controller_from_dict",
+    "controller_model",
     "controller_to_dict",
     "file_data",
     "load_controller",
     "save_controller",
     "with_feedforward",
+    "with_model",
 ]

@@ -13,8 +13,15 @@ the feed-forward starts with a planned start from the scenario's initial state, 
 ``true``: the feed-forward is corrected by the motors' voltage equations identified
 online, the ``"+adaptive"`` modes, :mod:`flexjoint_mj.adaptation`), ``"integral_gain"``
 (two numbers >= 0, V/(rad·s), joint 1's and joint 2's integral action on the error,
-:mod:`flexjoint_mj.integral`; absent, the default, is none), and ``"meta"``, the file's
-provenance (command, seed, version).
+:mod:`flexjoint_mj.integral`; absent, the default, is none), ``"model"`` (the plant the
+controller believes in, a plant-file object as ``--plant-params`` reads it: the constants
+of its feed-forward, planned start and observer wherever it runs; absent, the default, is
+the paper's plant), and ``"meta"``, the file's provenance (command, seed, version).
+
+A controller carries its model beside its parameters (a ``model`` field of its class,
+every kind's: :func:`with_model` sets it, :func:`controller_model` reads it); the loops
+resolve it through :func:`controller_model` and never hand a controller the simulated
+plant's constants.
 The formats are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
@@ -36,10 +43,18 @@ from flexjoint_mj.atomic import atomic_write_bytes
 from flexjoint_mj.feedforward import check_feedforward, is_adaptive, planned_voltages_mode
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
+from flexjoint_mj.params import (
+    PAPER_PLANT,
+    PlantParams,
+    check_plant,
+    plant_file_data,
+    plant_from_data,
+)
 
 __all__ = ["ParameterFileError", "controller_from_dict", "controller_to_dict",
            "load_controller", "save_controller", "file_data", "with_feedforward",
-           "feedforward_keys", "with_integral", "FILE_KEYS", "FEEDFORWARD_STARTS"]
+           "feedforward_keys", "with_integral", "with_model", "controller_model", "FILE_KEYS",
+           "FEEDFORWARD_STARTS"]
 
 
 class ParameterFileError(ValueError):
@@ -91,8 +106,10 @@ def controller_from_dict(data: Any) -> Any:
         mode = _file_feedforward(data)
         gains = (check_integral_gain(data["integral_gain"]) if "integral_gain" in data
                  else NO_INTEGRAL)
+        model = _file_model(data)
         controller = kind.from_dict(body)
         controller = with_feedforward(controller, mode) if mode != "none" else controller
+        controller = with_model(controller, model) if model != PAPER_PLANT else controller
         return with_integral(controller, gains) if has_integral(gains) else controller
     except ParameterFileError:
         raise
@@ -101,7 +118,7 @@ def controller_from_dict(data: Any) -> Any:
 
 
 FILE_KEYS = ("meta", "feedforward", "feedforward_start", "feedforward_adaptive",
-             "integral_gain")
+             "integral_gain", "model")
 """The top-level keys every kind's file may carry, which no kind's parser sees."""
 
 FEEDFORWARD_STARTS = ("reference", "planned")
@@ -146,6 +163,81 @@ def _file_feedforward(data: Mapping[str, Any]) -> str:
                                      "'flatness', not 'none'")
         mode += "+adaptive"
     return mode
+
+
+def _file_model(data: Mapping[str, Any]) -> PlantParams:
+    """The plant a file's ``"model"`` describes (absent: the paper's)."""
+    if "model" not in data:
+        return PAPER_PLANT
+    try:
+        return plant_from_data(data["model"])
+    except ValueError as error:
+        raise ParameterFileError(f"model: {error}") from None
+
+
+def controller_model(controller: Any, override: PlantParams | None = None) -> PlantParams:
+    """Return the plant ``controller`` believes in: what every loop gives its model.
+
+    The one resolution of "the controller's model", for the constants of its
+    feed-forward, planned start, adaptive feed-forward's prior and observer: the
+    ``override`` a caller passes explicitly (a loop's ``feedforward_model``), else the
+    controller's own ``model`` (a parameter file's ``"model"``), else the paper's plant
+    (a controller that carries none: a plain function, a kind without the field). Never
+    the simulated plant's constants.
+
+    Parameters
+    ----------
+    controller : controller
+        Any controller.
+    override : PlantParams, optional
+        The model to use instead of the controller's own.
+
+    Returns
+    -------
+    PlantParams
+
+    Raises
+    ------
+    ValueError
+        If ``override`` or the controller's ``model`` is not a :class:`PlantParams`.
+    """
+    if override is not None:
+        return check_plant(override, "feedforward_model")
+    own = getattr(controller, "model", None)
+    return PAPER_PLANT if own is None else check_plant(own, f"{type(controller).__name__}.model")
+
+
+def with_model(controller: Any, model: PlantParams) -> Any:
+    """Return ``controller`` believing in the plant ``model`` (its feed-forward's, start's, ...).
+
+    Parameters
+    ----------
+    controller : controller
+        A controller whose class is a dataclass with a ``model`` field (every built-in
+        kind's and :func:`~flexjoint_mj.kinds.joint_law_kind`'s).
+    model : PlantParams
+        The plant it believes in (a PD's gravity compensation uses it too).
+
+    Returns
+    -------
+    controller
+        A copy with the new model (the same object if it already has it).
+
+    Raises
+    ------
+    ValueError
+        If ``model`` is not a :class:`PlantParams`, or the controller carries no model.
+    """
+    model = check_plant(model)
+    if getattr(controller, "model", None) == model:
+        return controller
+    fields = ({f.name for f in dataclasses.fields(controller)}
+              if dataclasses.is_dataclass(controller) else set())
+    if "model" not in fields:
+        raise ValueError(f"{type(controller).__name__} controllers carry no model: give the "
+                         "kind's controller class a 'model' field (PlantParams, default "
+                         "PAPER_PLANT)")
+    return dataclasses.replace(controller, model=model)
 
 
 def with_feedforward(controller: Any, mode: str) -> Any:
@@ -209,7 +301,7 @@ def with_integral(controller: Any, gains: Any) -> Any:
 
 
 def controller_to_dict(controller: Any) -> dict[str, Any]:
-    """Return a controller's parameter-file form, its feed-forward and integral included.
+    """Return a controller's parameter-file form, its feed-forward, integral and model included.
 
     Raises
     ------
@@ -226,6 +318,9 @@ def controller_to_dict(controller: Any) -> dict[str, Any]:
     gains = getattr(controller, "integral_gain", NO_INTEGRAL)
     if has_integral(gains):
         data["integral_gain"] = list(check_integral_gain(gains))
+    model = controller_model(controller)
+    if model != PAPER_PLANT:
+        data["model"] = plant_file_data(model)
     return data
 
 

@@ -34,7 +34,7 @@ import numpy as np
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.kinds.base import ControllerKind, TwinLaw
-from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 from flexjoint_mj.search_space import Coordinate, ParameterBox
 
 __all__ = ["joint_law_kind", "JointLawController", "DEFAULT_VOLTAGE_LIMIT_V"]
@@ -262,6 +262,10 @@ class JointLawController:
         Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
         after this law (:mod:`flexjoint_mj.integral`); default none, ``(0, 0)``; the
         parameter file carries it.
+    model : PlantParams
+        The plant the controller believes in: the constants of its feed-forward, planned
+        start and observer wherever it runs (:func:`flexjoint_mj.kinds.files.controller_model`);
+        default the paper's; the parameter file carries it.
 
     Raises
     ------
@@ -275,6 +279,7 @@ class JointLawController:
     voltage_limit: float = DEFAULT_VOLTAGE_LIMIT_V
     feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    model: PlantParams = PAPER_PLANT
     _law: Any = dataclasses.field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -303,6 +308,7 @@ class JointLawController:
         object.__setattr__(self, "voltage_limit", limit)
         object.__setattr__(self, "feedforward", check_feedforward(self.feedforward))
         object.__setattr__(self, "integral_gain", check_integral_gain(self.integral_gain))
+        check_plant(self.model)
         object.__setattr__(self, "_law", law)
 
     def __eq__(self, other: Any) -> bool:
@@ -310,7 +316,7 @@ class JointLawController:
             return NotImplemented
         return (self.kind == other.kind and self.voltage_limit == other.voltage_limit
                 and self.feedforward == other.feedforward
-                and self.integral_gain == other.integral_gain
+                and self.integral_gain == other.integral_gain and self.model == other.model
                 and np.array_equal(self.values, other.values))
 
     __hash__ = None  # type: ignore[assignment]  # equal controllers hold equal arrays, which do not hash
@@ -318,7 +324,7 @@ class JointLawController:
     def __reduce__(self):
         # By the kind's name: a pickled controller is rebuilt from the registry.
         return (JointLawController, (self.kind, self.values, self.voltage_limit,
-                                     self.feedforward, self.integral_gain))
+                                     self.feedforward, self.integral_gain, self.model))
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
