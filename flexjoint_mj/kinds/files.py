@@ -228,16 +228,19 @@ def with_model(controller: Any, model: PlantParams) -> Any:
     ValueError
         If ``model`` is not a :class:`PlantParams`, or the controller carries no model.
     """
-    model = check_plant(model)
-    if getattr(controller, "model", None) == model:
+    return _replaced(controller, "model", check_plant(model))
+
+
+def _replaced(controller: Any, name: str, value: Any) -> Any:
+    """``controller`` with its dataclass field ``name`` set to ``value`` (itself if equal)."""
+    if getattr(controller, name, None) == value:
         return controller
     fields = ({f.name for f in dataclasses.fields(controller)}
               if dataclasses.is_dataclass(controller) else set())
-    if "model" not in fields:
-        raise ValueError(f"{type(controller).__name__} controllers carry no model: give the "
-                         "kind's controller class a 'model' field (PlantParams, default "
-                         "PAPER_PLANT)")
-    return dataclasses.replace(controller, model=model)
+    if name not in fields:
+        raise ValueError(f"{type(controller).__name__} controllers carry no {name} setting: "
+                         f"give the kind's controller class a {name!r} field")
+    return dataclasses.replace(controller, **{name: value})
 
 
 def with_feedforward(controller: Any, mode: str) -> Any:
@@ -261,15 +264,7 @@ def with_feedforward(controller: Any, mode: str) -> Any:
     ValueError
         For an unknown mode, or a controller that carries no feed-forward setting.
     """
-    mode = check_feedforward(mode)
-    if getattr(controller, "feedforward", None) == mode:
-        return controller
-    fields = {f.name for f in dataclasses.fields(controller)} \
-        if dataclasses.is_dataclass(controller) else set()
-    if "feedforward" not in fields:
-        raise ValueError(f"{type(controller).__name__} controllers carry no feedforward "
-                         "setting: give the kind's controller class a 'feedforward' field")
-    return dataclasses.replace(controller, feedforward=mode)
+    return _replaced(controller, "feedforward", check_feedforward(mode))
 
 
 def with_integral(controller: Any, gains: Any) -> Any:
@@ -289,15 +284,7 @@ def with_integral(controller: Any, gains: Any) -> Any:
         On gains that are not two finite numbers >= 0, or a controller that carries no
         integral gain.
     """
-    gains = check_integral_gain(gains)
-    if getattr(controller, "integral_gain", None) == gains:
-        return controller
-    fields = ({f.name for f in dataclasses.fields(controller)}
-              if dataclasses.is_dataclass(controller) else set())
-    if "integral_gain" not in fields:
-        raise ValueError(f"{type(controller).__name__} controllers carry no integral_gain "
-                         "setting: give the kind's controller class an 'integral_gain' field")
-    return dataclasses.replace(controller, integral_gain=gains)
+    return _replaced(controller, "integral_gain", check_integral_gain(gains))
 
 
 def controller_to_dict(controller: Any) -> dict[str, Any]:
