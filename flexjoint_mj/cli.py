@@ -9,7 +9,8 @@ that ends the command (Ctrl-C, SIGTERM, SIGHUP) gives one line and status
 The scenario flags (``--scenario``, ``--disturbance``, ``--delay``, ``--duration``)
 mean the same in ``simulate`` and ``tune``, and the plant flags (``--plant-params``,
 ``--rotor-mount``) and the sensor flags (``--sensors``, ``--noise-seed``) in
-``simulate``, ``tune`` and ``reproduce``, so they are defined once here.
+``simulate``, ``tune`` and ``reproduce``, and ``--model-params`` (the plant the
+controller believes in) in ``simulate`` and ``tune``, so they are defined once here.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ __all__ = [
     "loop_settings",
     "add_plant_arguments",
     "plant_from_args",
+    "add_model_argument",
+    "model_from_args",
     "add_sensor_arguments",
     "sensors_from_args",
 ]
@@ -340,18 +343,50 @@ def plant_from_args(args: argparse.Namespace):
     """Return the :class:`~flexjoint_mj.params.PlantParams` of ``--plant-params``.
 
     The paper's plant without the flag; a bad file raises :class:`CommandError` in
-    one line naming the flag, the file and what is wrong.
+    one line naming the flag, the file and what is wrong. It is the simulated plant
+    only: no controller is given its constants (``--model-params`` sets what the
+    controller believes in).
     """
+    return _plant_file("--plant-params", getattr(args, "plant_params", None))
+
+
+def add_model_argument(parser: argparse.ArgumentParser) -> None:
+    """Add ``--model-params FILE.json``, the plant the controller believes in, to ``parser``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+    """
+    parser.add_argument(
+        "--model-params", metavar="FILE.json", type=pathlib.Path, default=None,
+        help="the plant the controller believes in (its feed-forward, planned start and "
+             "observer), a plant file as --plant-params reads it; default the "
+             "controller's own model (a parameter file's \"model\"; without one the "
+             "paper's plant), never --plant-params")
+
+
+def model_from_args(args: argparse.Namespace):
+    """Return the :class:`~flexjoint_mj.params.PlantParams` of ``--model-params``, or None.
+
+    None without the flag (the controller keeps its own model); a bad file raises
+    :class:`CommandError` in one line naming the flag, the file and what is wrong.
+    """
+    path = getattr(args, "model_params", None)
+    return None if path is None else _plant_file("--model-params", path)
+
+
+def _plant_file(flag: str, path):
+    """The plant file ``path`` given to ``flag`` (the paper's plant for None)."""
     from flexjoint_mj.params import PAPER_PLANT, read_plant_file
 
-    path = getattr(args, "plant_params", None)
     if path is None:
         return PAPER_PLANT
     try:
         return read_plant_file(path)
     except ValueError as error:
         reason = str(error).removeprefix(f"plant file {path}: ")
-        raise CommandError(f"--plant-params {path}: {reason}") from None
+        raise CommandError(f"{flag} {path}: {reason}") from None
 
 
 def add_sensor_arguments(parser: argparse.ArgumentParser) -> None:

@@ -15,7 +15,9 @@ are added to the controller's (already ±40 V limited) voltage, and the plant's 
 ±40 V limit then applies to the sum: ``u_plant = clip(u_ctrl + u_ff + d, ±40)``; the
 motor never sees more than its limit (section 7). The feed-forward is that of a
 controller whose ``feedforward`` is ``"flatness"`` (:mod:`flexjoint_mj.feedforward`),
-computed once from the scenario's reference and the nominal model.
+computed once from the scenario's reference and the controller's own model
+(:func:`flexjoint_mj.kinds.files.controller_model`: a parameter file's ``"model"``, the
+paper's plant without one), never from the simulated plant's constants.
 
 The loop itself is kept lean, since a 10 s run is 10,000 Python-level steps:
 the reference and disturbance are evaluated for every sample before it starts,
@@ -32,6 +34,7 @@ import numpy as np
 
 from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
+from flexjoint_mj.kinds.files import controller_model
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.protocols import Controller, Plant
 from flexjoint_mj.scenarios import Scenario
@@ -177,9 +180,10 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         (``voltage_limit``). Default: the plant's ``params`` attribute if it has one,
         else ``PAPER_PLANT``.
     feedforward_model : PlantParams, optional
-        The model of the reference feed-forward, for a controller whose
-        ``feedforward`` is ``"flatness"``; default ``params`` (the plant's own). A study
-        of plant error passes the nominal model here.
+        An explicit override of the model the controller's reference feed-forward,
+        planned start and adaptive prior believe in; default the controller's own
+        (:func:`flexjoint_mj.kinds.files.controller_model`), never ``params``: the
+        error is in the plant, not in what the controller believes.
     sensors : SensorSettings, optional
         What the controller measures (:mod:`flexjoint_mj.sensors`): quantised angles,
         an estimated speed, noise, read before the delay line. Default ideal, the exact
@@ -204,13 +208,13 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     steps = scenario.n_steps
     delay_steps = scenario.delay_steps(delay_s)
     params = _resolve_params(plant, params)
+    model = controller_model(controller, feedforward_model)
     rows = steps + 1
 
     time_s, q_ref, dq_ref = scenario.sampled_reference()
     added = disturbance_samples(disturbance, time_s)
     mode = getattr(controller, "feedforward", "none")
-    u_ff = scenario_feedforward(mode, scenario,
-                                params if feedforward_model is None else feedforward_model)
+    u_ff = scenario_feedforward(mode, scenario, model)
     if added is not None:
         u_ff = u_ff + added
 
@@ -252,8 +256,7 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     if is_adaptive(mode):
         from flexjoint_mj.twin.loop_kernels import JointEstimators
 
-        estimator = JointEstimators(params if feedforward_model is None else feedforward_model,
-                                    period)
+        estimator = JointEstimators(model, period)
     correction = np.zeros((rows, 2))
     received = np.zeros((rows, 2))
 

@@ -31,9 +31,11 @@ from flexjoint_mj.cli import (
     CommandError,
     OneLineParser,
     add_loop_arguments,
+    add_model_argument,
     add_plant_arguments,
     add_sensor_arguments,
     loop_settings,
+    model_from_args,
     plant_from_args,
     run_command,
     sensors_from_args,
@@ -73,6 +75,7 @@ def build_parser() -> OneLineParser:
         help="MuJoCo model with the motor-electrics layer, or the analytic model (default mujoco)",
     )
     add_plant_arguments(parser)
+    add_model_argument(parser)
     add_sensor_arguments(parser)
     parser.add_argument(
         "--integrator", choices=("auto", "ark", "rk4"), default="auto",
@@ -223,9 +226,14 @@ def _check_size(args, settings, runs: int, outputs) -> None:
         f"{int(fits_s) if fits_s >= 10 else round(fits_s, 3):g} at most")
 
 
-def _resolve_runs(args, scenario: str) -> list[tuple[str, Any, str, pathlib.Path | None]]:
-    """Return ``(kind, controller, source, file read)`` of each run asked for."""
+def _resolve_runs(args, scenario: str, model=None
+                  ) -> list[tuple[str, Any, str, pathlib.Path | None]]:
+    """Return ``(kind, controller, source, file read)`` of each run asked for.
+
+    ``model`` (``--model-params``) replaces each controller's own model; None keeps it.
+    """
     from flexjoint_mj.controllers import resolve_controller, tuned_path
+    from flexjoint_mj.kinds.files import with_model
 
     if args.controller == "both":
         if args.params is not None:
@@ -242,6 +250,8 @@ def _resolve_runs(args, scenario: str) -> list[tuple[str, Any, str, pathlib.Path
         controller = resolve_controller(kind, params_file=args.params, preset_name=args.preset,
                                         scenario=scenario, tuning=args.tuning,
                                         feedforward=args.feedforward)
+        if model is not None:
+            controller = with_model(controller, model)
         if args.params is not None:
             source, read = str(args.params), args.params
         elif args.preset is not None:
@@ -266,11 +276,13 @@ def _title(scenario_name: str, plant: str, settings) -> str:
 
 def _write_outputs(results: list[RunResult], staged: dict[str, pathlib.Path], *, plant: str,
                    sources: list[str], fps: float, still_time: float | None, dpi: int,
-                   title: str, plant_file: str | None = None) -> dict[str, str]:
+                   title: str, plant_file: str | None = None,
+                   model_file: str | None = None) -> dict[str, str]:
     """Write each output to its staged file; return what to say about each, by name."""
     notes = {}
     if "json" in staged:
-        records = [result_dict(r, plant=plant, source=s, plant_file=plant_file)
+        records = [result_dict(r, plant=plant, source=s, plant_file=plant_file,
+                               model_file=model_file)
                    for r, s in zip(results, sources, strict=True)]
         payload = records[0] if len(records) == 1 else {
             "scenario": records[0]["scenario"], "controller": "both", "plant": plant,
@@ -327,6 +339,7 @@ def _main(args) -> int:
         if not (math.isfinite(args.still_time) and 0.0 <= args.still_time <= duration):
             raise CommandError(f"--still-time {args.still_time}: must lie in [0, {duration:g}] s")
     params = plant_from_args(args)
+    model = model_from_args(args)
     sensors = sensors_from_args(args)
     if args.rotor_mount != "base" and args.plant != "mujoco":
         raise CommandError(f"--rotor-mount {args.rotor_mount} (rotor 2 on link 1) is a MuJoCo "
@@ -334,7 +347,7 @@ def _main(args) -> int:
                            "--plant mujoco")
     # A scenario file names the scenario whose shipped tunings its experiment uses.
     planned = _resolve_runs(args, getattr(settings.scenario, "tuned_for", None)
-                            or settings.scenario.name)
+                            or settings.scenario.name, model)
     label = "both" if len(planned) > 1 else planned[0][0]
     asked = _output_paths(args, settings.scenario.name, label)
     _check_size(args, settings, len(planned), asked)
@@ -357,6 +370,8 @@ def _main(args) -> int:
         header = (
             f"{settings.scenario.name} · {args.plant} plant"
             + (f" ({args.plant_params})" if args.plant_params is not None else "")
+            + (f", controller model {args.model_params}" if args.model_params is not None
+               else "")
             + (", rotor 2 on link 1" if args.rotor_mount == "link" else "") + " · "
             f"{settings.scenario.duration_s:g} s at {control_rate_hz:g} Hz"
             + (f" · disturbance {settings.disturbance.amplitude_v:g} V"
@@ -370,7 +385,9 @@ def _main(args) -> int:
                                still_time=args.still_time, dpi=args.dpi,
                                title=_title(settings.scenario.name, args.plant, settings),
                                plant_file=None if args.plant_params is None
-                               else str(args.plant_params))
+                               else str(args.plant_params),
+                               model_file=None if args.model_params is None
+                               else str(args.model_params))
         outputs.commit()
     for name, (_, path) in asked.items():
         print(f"wrote {path}{notes[name]}")

@@ -79,7 +79,10 @@ def simulate(controller, scenario, *, plant: str = "mujoco", disturbance=None,
     label : str, optional
         Name of the run (default the controller's kind).
     params : PlantParams, optional
-        The plant's constants (default the paper's), also the feed-forward's model.
+        The simulated plant's constants (default the paper's). The plant only: the
+        controller's feed-forward, planned start and observer believe in its own model
+        (:func:`flexjoint_mj.kinds.files.controller_model`; set it with
+        :func:`~flexjoint_mj.kinds.files.with_model`), never in these.
     rotor_mount : {"base", "link"}
         Where rotor 2 sits; ``"link"`` is a MuJoCo model.
     integrator : {"auto", "ark", "rk4"}
@@ -92,10 +95,12 @@ def simulate(controller, scenario, *, plant: str = "mujoco", disturbance=None,
     -------
     RunResult
         The trajectory's meta adds ``plant``, ``controller``, ``loop`` (``"compiled"``
-        or ``"per-step"``), ``rotor_mount``, ``integrator`` and ``plant_params`` (every
-        constant of the simulated plant); ``sensors`` holds the sensor settings.
+        or ``"per-step"``), ``rotor_mount``, ``integrator``, ``plant_params`` (every
+        constant of the simulated plant) and ``model_params`` (every constant of the
+        controller's model); ``sensors`` holds the sensor settings.
     """
     from flexjoint_mj import closed_loop, metrics
+    from flexjoint_mj.kinds.files import controller_model
 
     if plant not in PLANTS:
         raise ValueError(f"plant = {plant!r}: choose one of {', '.join(PLANTS)}")
@@ -121,7 +126,8 @@ def simulate(controller, scenario, *, plant: str = "mujoco", disturbance=None,
     label = label or getattr(controller, "kind", "controller")
     meta = dict(trajectory.meta, plant=plant, controller=label, loop=loop,
                 rotor_mount=rotor_mount, integrator=trajectory.meta.get("integrator", integrator),
-                plant_params=params.to_dict())
+                plant_params=params.to_dict(),
+                model_params=controller_model(controller).to_dict())
     trajectory = dataclasses.replace(trajectory, meta=meta)
     return RunResult(label, trajectory, metrics.compute_metrics(trajectory))
 
@@ -175,7 +181,8 @@ def _compiled_run(controller, scenario, *, disturbance, delay_s, params, rotor_m
 
 
 def result_dict(run: RunResult, *, plant: str, source: str,
-                plant_file: str | None = None) -> dict[str, Any]:
+                plant_file: str | None = None,
+                model_file: str | None = None) -> dict[str, Any]:
     """Return the JSON record of one run (the keys ``simulate --json`` promises).
 
     Parameters
@@ -188,13 +195,16 @@ def result_dict(run: RunResult, *, plant: str, source: str,
         Where the controller came from (a file, a preset, a shipped tuning).
     plant_file : str, optional
         The plant file the plant's constants came from (None: the paper's plant).
+    model_file : str, optional
+        The plant file the controller's model came from (``--model-params``; None: the
+        controller's own).
 
     Returns
     -------
     dict
         ``scenario``, ``controller``, ``plant``, ``mrse``, ``max_abs_error``,
         ``peak_voltage``, ``duration``, ``samples``, ``diverged``,
-        ``controller_source``, ``plant_file``, ``metrics`` and ``meta``.
+        ``controller_source``, ``plant_file``, ``model_file``, ``metrics`` and ``meta``.
     """
     trajectory, values = run.trajectory, run.metrics.to_dict()
     return {
@@ -209,6 +219,7 @@ def result_dict(run: RunResult, *, plant: str, source: str,
         "diverged": trajectory.diverged,
         "controller_source": source,
         "plant_file": plant_file,
+        "model_file": model_file,
         "metrics": values,
         "meta": trajectory.meta,
     }

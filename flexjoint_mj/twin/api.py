@@ -240,9 +240,10 @@ def simulate_batch(controllers: ControllerBatch, scenario: Scenario, *, disturba
     reversal_band_v : float
         Dead band of :attr:`BatchResult.reversals`, V (> 0; default 0.5).
     feedforward_model : PlantParams, optional
-        The model the reference feed-forward believes in, when the controllers have
-        one (``controllers.feedforward``); default ``params`` if it is one plant,
-        else the paper's. Plant draws keep it nominal.
+        An explicit override of the model the controllers' feed-forward, planned start
+        and adaptive prior believe in (``controllers.feedforward``); default their own,
+        ``controllers.model`` (the paper's plant unless set), never ``params``: the
+        error is in the plant, not in what the controllers believe.
     backend : {"compiled", "numpy"}
         The numba kernels, or the readable numpy path they are tested against (the
         twin only). A kind without a compiled law (a plug-in's, say) always runs the

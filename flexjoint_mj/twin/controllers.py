@@ -18,8 +18,9 @@ import numpy as np
 
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL
+from flexjoint_mj.kinds.files import controller_model
 from flexjoint_mj.kinds.registry import KindError, get_kind
-from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 
 __all__ = ["ControllerBatch"]
 
@@ -42,6 +43,11 @@ class ControllerBatch:
         The integral gains of both joints, V/(rad·s) (:mod:`flexjoint_mj.integral`), for
         all controllers or one pair per controller (the vectors' leading shape); default
         none (zeros). Stored as ``integral_gains``, one pair per controller.
+    model : PlantParams, optional
+        The plant the controllers believe in (their feed-forward's, planned start's,
+        adaptive prior's; :func:`flexjoint_mj.kinds.files.controller_model`); default the
+        paper's. A kind with an option named ``model`` (the PD's gravity compensation)
+        gets this one in it: the two are one setting.
     **options
         The kind's options (``type_reduction="exact"`` for IT2,
         ``gravity_compensation=True`` for PD, ...); the kind's defaults otherwise.
@@ -55,11 +61,12 @@ class ControllerBatch:
     """
 
     __slots__ = ("kind", "vectors", "voltage_limit", "feedforward", "integral_gains",
-                 "options", "spec", "_law")
+                 "model", "options", "spec", "_law")
 
     def __init__(self, kind: str, vectors: Any, *,
                  voltage_limit: float = PAPER_PLANT.voltage_limit, feedforward: str = "none",
-                 integral_gain: Any = None, **options: Any) -> None:
+                 integral_gain: Any = None, model: PlantParams | None = None,
+                 **options: Any) -> None:
         try:
             spec = get_kind(kind)
         except KindError as error:
@@ -67,6 +74,9 @@ class ControllerBatch:
         limit = float(voltage_limit)
         if not (math.isfinite(limit) and limit > 0.0):
             raise ValueError(f"voltage_limit = {voltage_limit!r}: must be finite and > 0 V")
+        model = PAPER_PLANT if model is None else check_plant(model)
+        if "model" in spec.options:
+            options = {**options, "model": model}
         values = types.MappingProxyType(spec.option_values(**options))
         array = np.array(vectors, dtype=float)
         if array.ndim == 0 or array.shape[-1] != spec.dims:
@@ -88,7 +98,7 @@ class ControllerBatch:
         gains = _integral_gains(integral_gain, array.shape[:-1])
         for name, value in (("kind", spec.name), ("vectors", array), ("voltage_limit", limit),
                             ("feedforward", feedforward), ("integral_gains", gains),
-                            ("options", values), ("spec", spec), ("_law", None)):
+                            ("model", model), ("options", values), ("spec", spec), ("_law", None)):
             object.__setattr__(self, name, value)
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -105,7 +115,7 @@ class ControllerBatch:
         # Rebuilt through the constructor (validation included) when pickled, e.g. to
         # send a batch to another process.
         return (_rebuild, (self.kind, self.vectors, self.voltage_limit, self.feedforward,
-                           dict(self.options), self.integral_gains))
+                           dict(self.options), self.integral_gains, self.model))
 
     def __repr__(self) -> str:
         return f"ControllerBatch({self.kind!r}, shape={self.shape}, options={dict(self.options)})"
@@ -161,9 +171,10 @@ class ControllerBatch:
         ----------
         controllers : sequence of controllers
             Controllers with ``kind``, ``to_vector()``, ``options()`` and
-            ``voltage_limit`` (every kind's controllers have them).
+            ``voltage_limit`` (every kind's controllers have them), and the model they
+            believe in (:func:`~flexjoint_mj.kinds.files.controller_model`).
         **settings
-            Options or ``voltage_limit`` overriding the controllers' own.
+            Options, ``voltage_limit`` or ``model`` overriding the controllers' own.
 
         Returns
         -------
@@ -182,18 +193,18 @@ class ControllerBatch:
 
         def shared(controller):
             return (controller.options(), controller.voltage_limit,
-                    getattr(controller, "feedforward", "none"))
+                    getattr(controller, "feedforward", "none"), controller_model(controller))
 
-        options, limit, feedforward = shared(first)
-        if any(shared(c) != (options, limit, feedforward) for c in controllers[1:]):
+        options, limit, feedforward, model = shared(first)
+        if any(shared(c) != (options, limit, feedforward, model) for c in controllers[1:]):
             raise ValueError("the controllers of one batch must share their options (type "
-                             "reducer, gravity compensation, ...), voltage limit and "
-                             "feed-forward")
+                             "reducer, gravity compensation, ...), voltage limit, "
+                             "feed-forward and model")
         vectors = np.stack([np.asarray(c.to_vector(), dtype=float) for c in controllers])
         gains = np.array([getattr(c, "integral_gain", NO_INTEGRAL) for c in controllers],
                          dtype=float)
         merged = {**options, "voltage_limit": limit, "feedforward": feedforward,
-                  "integral_gain": gains, **settings}
+                  "integral_gain": gains, "model": model, **settings}
         return cls(kinds.pop(), vectors, **merged)
 
 
@@ -217,7 +228,10 @@ def _integral_gains(value: Any, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _rebuild(kind: str, vectors: np.ndarray, voltage_limit: float, feedforward: str,
-             options: dict[str, Any], integral_gains: np.ndarray | None = None
-             ) -> ControllerBatch:
+             options: dict[str, Any], integral_gains: np.ndarray | None = None,
+             model: PlantParams | None = None) -> ControllerBatch:
+    options = dict(options)
+    own = options.pop("model", None)  # a kind's model option is the batch's model
     return ControllerBatch(kind, vectors, voltage_limit=voltage_limit, feedforward=feedforward,
-                           integral_gain=integral_gains, **options)
+                           integral_gain=integral_gains, model=own if model is None else model,
+                           **options)

@@ -20,7 +20,7 @@ from flexjoint_mj.closed_loop import DIVERGENCE_NORM, scenario_feedforward
 from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integration import resolve_integrator
 from flexjoint_mj.kinds.base import TwinLaw
-from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 from flexjoint_mj.scenarios import Scenario
 from flexjoint_mj.sensors import IDEAL, SensorSettings, noise_samples
 from flexjoint_mj.signals import disturbance_samples, whole_periods
@@ -87,7 +87,8 @@ class Problem:
     sensors : SensorSettings
         What the controllers measure (:mod:`flexjoint_mj.sensors`); ideal: the state.
     feedforward_model : PlantParams
-        The model the feed-forward believes in; an adaptive feed-forward's estimators
+        The model the feed-forward believes in (the controllers' own,
+        ``controllers.model``, unless overridden); an adaptive feed-forward's estimators
         start from its motors (:mod:`flexjoint_mj.adaptation`).
     noise_rad : ndarray, shape (N + 1, 4)
         The sensors' angle noise at each sample, one realisation for every run
@@ -224,8 +225,9 @@ def prepare(controllers: ControllerBatch, scenario: Scenario, *, disturbance=Non
         disturbance_v = np.zeros((steps + 1, 2))
     law = controllers.law()
     kind_input_v = law.joint_inputs(q_ref, dq_ref)
-    if feedforward_model is None:
-        feedforward_model = params if isinstance(params, PlantParams) else PAPER_PLANT
+    # The controllers' own model unless the caller overrides it; never the simulated plant.
+    feedforward_model = (controllers.model if feedforward_model is None
+                         else check_plant(feedforward_model, "feedforward_model"))
     feedforward_v = scenario_feedforward(controllers.feedforward, scenario, feedforward_model)
     # A swarm shares one plant object: evaluate each distinct plant once.
     distinct = {id(p): p for p in plants}
