@@ -32,7 +32,10 @@ run counts its own part only), ``seed``, ``resumed``, ``settings``, ``search_spa
 ``parameters`` (the ``--out`` content), ``mujoco_check`` (``mrse_twin``, the tuning
 plant's MRSE, ``mrse_mujoco``, ``relative_gap``, ``seconds``) and ``version``; the
 settings hold the tuning plant (``plant``, ``rotor_mount``, ``integrator``) and every
-constant of it (``plant_params``, from ``--plant-params`` or the paper's).
+constant of it (``plant_params``, from ``--plant-params`` or the paper's), and every
+constant of the plant the tuned controller believes in (``model_params``: from
+``--model-params``, else the tuning plant's), which ``--out`` writes as the parameter
+file's ``"model"`` (left out for the paper's plant).
 
 ``--checkpoint FILE.npz`` keeps the swarm's state after every iteration, with the tune
 settings in it, so that a resume with other settings is refused; one process at a
@@ -61,12 +64,14 @@ from flexjoint_mj.cli import (
     CommandError,
     OneLineParser,
     add_loop_arguments,
+    add_model_argument,
     add_plant_arguments,
     add_scheduler_argument,
     add_sensor_arguments,
     check_scheduler,
     fail,
     loop_settings,
+    model_from_args,
     plant_from_args,
     run_command,
     sensors_from_args,
@@ -150,6 +155,13 @@ class TuneSettings:
         Every constant of the nominal plant (:meth:`PlantParams.to_dict`).
     plant_file : str or None
         The ``--plant-params`` file it came from (None: the paper's plant).
+    model_params : dict or None
+        Every constant of the plant the tuned controller believes in
+        (:meth:`PlantParams.to_dict`): ``--model-params``, else the nominal plant
+        (``plant_params``); ``--out`` writes it as the file's ``"model"``. None: the
+        nominal plant.
+    model_file : str or None
+        The ``--model-params`` file it came from (None: the nominal plant's).
     sensors : SensorSettings
         What the controllers measure in the swarm's runs and in the MuJoCo re-check
         (``--sensors``, ``--noise-seed``; recorded as its ``to_dict()``).
@@ -185,6 +197,8 @@ class TuneSettings:
     integrator: str = "ark"
     plant_params: dict | None = None
     plant_file: str | None = None
+    model_params: dict | None = None
+    model_file: str | None = None
     sensors: SensorSettings = IDEAL
     integral_gain: tuple[float, float] = NO_INTEGRAL
 
@@ -194,6 +208,13 @@ class TuneSettings:
         values["weights"] = None if self.weights is None else list(self.weights)
         values["integral_gain"] = list(self.integral_gain)
         return values
+
+    def model(self):
+        """Return the plant the tuned controller believes in (:class:`PlantParams`)."""
+        from flexjoint_mj.params import PAPER_PLANT, PlantParams
+
+        values = self.model_params if self.model_params is not None else self.plant_params
+        return PAPER_PLANT if values is None else PlantParams.from_dict(values)
 
     def options(self) -> dict[str, Any]:
         """Return the kind's options these settings set (those that are not None)."""
@@ -222,6 +243,7 @@ def build_parser() -> OneLineParser:
                         help="where the swarm runs: the twin, the reduced model compiled "
                              "(default), or MuJoCo's own mechanics in the same compiled loop")
     add_plant_arguments(parser)
+    add_model_argument(parser)
     add_sensor_arguments(parser)
     parser.add_argument("--objective", choices=OBJECTIVES, default="deployable",
                         help="what the swarm minimises: the paper's MRSE, or (default) the "
@@ -332,6 +354,8 @@ def _settings(args) -> tuple[TuneSettings, Any]:
                            "model; the twin is the reduced model with both rotors on the base: "
                            "tune on MuJoCo with --plant mujoco")
     params = plant_from_args(args)
+    # The tuned controller believes in the plant it is tuned for unless told otherwise.
+    model = model_from_args(args) or params
     sensors = sensors_from_args(args)
     from flexjoint_mj.integration import resolve_integrator
 
@@ -353,6 +377,8 @@ def _settings(args) -> tuple[TuneSettings, Any]:
         integrator=resolve_integrator("auto", params.coulomb_eps),
         plant_params=params.to_dict(),
         plant_file=None if args.plant_params is None else str(args.plant_params),
+        model_params=model.to_dict(),
+        model_file=None if args.model_params is None else str(args.model_params),
         sensors=sensors, integral_gain=integral_gain,
     )
     return settings, loop, params
@@ -489,6 +515,9 @@ def _resume_metadata(settings: TuneSettings) -> dict:
         metadata["variation_weight"] = settings.variation_weight
     if any(settings.integral_gain):
         metadata["integral_gain"] = list(settings.integral_gain)
+    # A model other than the nominal plant's: before --model-params the model was that one.
+    if settings.model_params not in (None, settings.plant_params):
+        metadata["model_params"] = settings.model_params
     return metadata
 
 
@@ -638,7 +667,7 @@ def _tune(args, settings: TuneSettings, loop, params, outputs, staged: dict,
                 callback=callback, metadata=_resume_metadata(settings), executor=executor,
                 plant=settings.plant, rotor_mount=settings.rotor_mount,
                 integrator=settings.integrator, sensors=settings.sensors,
-                integral_gain=settings.integral_gain)
+                integral_gain=settings.integral_gain, model=settings.model())
     except ClusterLost as error:
         close()
         again = "run the same command again (with a new --scheduler address, or none)"

@@ -27,11 +27,11 @@ from flexjoint_mj.cluster import row_chunks
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.jsonutil import json_number
-from flexjoint_mj.kinds.files import with_feedforward, with_integral
+from flexjoint_mj.kinds.files import with_feedforward, with_integral, with_model
 from flexjoint_mj.kinds.registry import get_kind
 from flexjoint_mj.metrics import compute_metrics
 from flexjoint_mj.objectives import Objective, paper_objective
-from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 from flexjoint_mj.pso import (
     PAPER_C1,
     PAPER_C2,
@@ -117,9 +117,9 @@ class SwarmSetup:
     plants : tuple of PlantParams
         The plants each particle runs on (:meth:`~flexjoint_mj.objectives.Objective.plants`).
     nominal : PlantParams
-        The plant the feed-forward believes in.
+        The nominal plant the objective's plants are made from.
     options : dict
-        The kind's options the twin evaluates.
+        The kind's options the twin evaluates (but ``model``, which is :attr:`model`).
     feedforward : str
         The controllers' reference feed-forward.
     objective : Objective
@@ -141,6 +141,9 @@ class SwarmSetup:
     integral_gain : (float, float)
         The controllers' integral gains, V/(rad·s), fixed, not searched
         (:mod:`flexjoint_mj.integral`; default none).
+    model : PlantParams
+        The plant the controllers believe in (their feed-forward's, planned start's,
+        ...; a PD's gravity compensation's), the same on every plant they run on.
     """
 
     kind: str
@@ -158,6 +161,7 @@ class SwarmSetup:
     integrator: str = "auto"
     sensors: SensorSettings = IDEAL
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    model: PlantParams = PAPER_PLANT
 
 
 def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup) -> np.ndarray:
@@ -192,7 +196,7 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
     if caps is None:
         # Particle-major: run i·G + g is particle i on plant g.
         batch = ControllerBatch(setup.kind, np.repeat(vectors, group, axis=0),
-                                feedforward=setup.feedforward,
+                                feedforward=setup.feedforward, model=setup.model,
                                 integral_gain=setup.integral_gain, **setup.options)
         params = plants * count if group > 1 else plants[0]
         for s, case in enumerate(setup.scenarios):
@@ -205,7 +209,8 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
             if alive.size == 0:
                 return objective.cost(costs)
             batch = ControllerBatch(setup.kind, vectors[alive], feedforward=setup.feedforward,
-                                    integral_gain=setup.integral_gain, **setup.options)
+                                    model=setup.model, integral_gain=setup.integral_gain,
+                                    **setup.options)
             costs[alive, s, g] = _batch_costs(batch, case, params, run_caps[alive], setup)
     return objective.cost(costs)
 
@@ -216,8 +221,7 @@ def _batch_costs(batch: ControllerBatch, scenario: Scenario, params, caps,
     result = simulate_batch(batch, scenario, disturbance=setup.disturbance,
                             delay_s=setup.delay_s, params=params, threads=setup.threads,
                             cost_caps=caps, variation_weight=setup.objective.variation_weight,
-                            reversal_band_v=setup.objective.reversal_band_v,
-                            feedforward_model=setup.nominal, plant=setup.plant,
+                            reversal_band_v=setup.objective.reversal_band_v, plant=setup.plant,
                             rotor_mount=setup.rotor_mount, integrator=setup.integrator,
                             sensors=setup.sensors)
     return np.array(result.cost)
@@ -243,7 +247,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                    threads: int | None = None, bounded: bool = False,
                    executor: Any = None, plant: str = "twin", rotor_mount: str = "base",
                    integrator: str = "auto", sensors: SensorSettings | None = None,
-                   integral_gain: Any = NO_INTEGRAL) -> Callable[[np.ndarray], np.ndarray]:
+                   integral_gain: Any = NO_INTEGRAL,
+                   model: PlantParams | None = None) -> Callable[[np.ndarray], np.ndarray]:
     """Return the swarm's cost: unit-box points ``(P, dims)`` to costs ``(P,)``, rad.
 
     Parameters are those of :func:`tune_controller` (``options`` are the options the
@@ -258,12 +263,13 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
     objective = paper_objective() if objective is None else objective
     scenarios = _scenarios(scenario)
     nominal = PAPER_PLANT if params is None else params
+    options, model = _model_option(options, model, nominal)
     setup = SwarmSetup(kind=space.kind, scenarios=scenarios, plants=objective.plants(nominal),
-                       nominal=nominal, options=dict(options or {}), feedforward=feedforward,
+                       nominal=nominal, options=options, feedforward=feedforward,
                        objective=objective, disturbance=disturbance, delay_s=delay_s,
                        threads=threads, plant=plant, rotor_mount=rotor_mount,
                        integrator=integrator, sensors=IDEAL if sensors is None else sensors,
-                       integral_gain=check_integral_gain(integral_gain))
+                       integral_gain=check_integral_gain(integral_gain), model=model)
     best: dict[str, np.ndarray | None] = {"costs": None}
     if executor is not None:
         # The workers use their own threads (one each on a local cluster).
@@ -288,6 +294,22 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
     return evaluate
 
 
+def _model_option(options: Mapping[str, Any] | None, model: PlantParams | None,
+                  nominal: PlantParams) -> tuple[dict[str, Any], PlantParams]:
+    """Options without ``model``, and the tuned controllers' model (default ``nominal``).
+
+    A kind's ``model`` option (the PD's) is the controller's model, the one setting:
+    given there it stands for ``model``, and the two may not disagree.
+    """
+    options = dict(options or {})
+    given = options.pop("model", None)
+    if given is not None and model is not None and given != model:
+        raise ValueError("options['model'] and model name two different plants: the "
+                         "controller's model is one setting (give model= alone)")
+    model = model if model is not None else given if given is not None else nominal
+    return options, check_plant(model)
+
+
 def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                     particles: int = PAPER_PARTICLES,
                     iterations: int = PAPER_ITERATIONS, seed: int = 0,
@@ -301,7 +323,8 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                     metadata: Any = None, executor: Any = None, plant: str = "twin",
                     rotor_mount: str = "base", integrator: str = "auto",
                     sensors: SensorSettings | None = None,
-                    integral_gain: Any = NO_INTEGRAL) -> TuneResult:
+                    integral_gain: Any = NO_INTEGRAL,
+                    model: PlantParams | None = None) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin or MuJoCo; return the best one.
 
     Parameters
@@ -329,10 +352,10 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
         reducer as the exact one, the same numbers without iterating); on MuJoCo the
         swarm evaluates them as given.
     feedforward : str (one of :data:`flexjoint_mj.feedforward.FEEDFORWARD_MODES`)
-        The tuned controller's reference feed-forward (from the nominal model).
+        The tuned controller's reference feed-forward (from its model).
     params : PlantParams, optional
-        The nominal plant; default the paper's. The objective's nudges and draws are
-        made from it, and the feed-forward believes in it.
+        The nominal plant the swarm tunes on; default the paper's. The objective's
+        nudges and draws are made from it.
     space : search space, optional
         The box; default the kind's (:func:`flexjoint_mj.search_space.search_space`).
     threads : int, optional
@@ -368,13 +391,21 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
     integral_gain : (float, float)
         Integral gains of the tuned controllers, V/(rad·s), held fixed while the swarm
         tunes the kind's vector (:mod:`flexjoint_mj.integral`); default none.
+    model : PlantParams, optional
+        The plant the tuned controllers believe in (their feed-forward, planned start,
+        adaptive prior; a PD's gravity compensation), on every plant the swarm runs
+        them on; default ``params``, the plant tuned for. The tuned controller carries
+        it (``tune --out`` writes it as ``"model"``).
 
     Returns
     -------
     TuneResult
     """
     spec = get_kind(kind)
-    values = spec.option_values(**dict(options or {}))
+    options, model = _model_option(options, model, PAPER_PLANT if params is None else params)
+    values = spec.option_values(**options)
+    if "model" in values:  # a kind's model option is the controller's model
+        values["model"] = model
     space = spec.search_space() if space is None else space
     if space.kind != kind:
         raise ValueError(f"space is a {space.kind!r} search space, the controller is {kind!r}")
@@ -389,13 +420,14 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                           feedforward=feedforward, params=params, threads=threads,
                           bounded=bounded, executor=executor, plant=plant,
                           rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
-                          integral_gain=integral_gain)
+                          integral_gain=integral_gain, model=model)
     result = minimize(cost, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
                       checkpoint=checkpoint, metadata=metadata)
     point = np.array(result.x)
     vector = space.decode(point)
-    controller = with_feedforward(spec.from_vector(vector, **values), feedforward)
+    controller = with_model(with_feedforward(spec.from_vector(vector, **values), feedforward),
+                            model)
     if has_integral(integral_gain):
         controller = with_integral(controller, integral_gain)
     for array in (point, vector):
@@ -413,7 +445,8 @@ def objective_terms(controller: Any, scenario: Scenario | Sequence[Scenario], *,
     """Return every term of a controller's cost, run whole on the chosen plant (JSON-ready).
 
     Parameters are those of :func:`tune_controller`; the controller carries its own
-    options and feed-forward, so these are the figures of the controller as written.
+    options, feed-forward and model, so these are the figures of the controller as
+    written (``params`` is the nominal plant the objective's plants are made from).
 
     Returns
     -------
@@ -436,8 +469,7 @@ def objective_terms(controller: Any, scenario: Scenario | Sequence[Scenario], *,
         result = simulate_batch(batch, case, disturbance=disturbance, delay_s=delay_s,
                                 params=plants, threads=threads,
                                 variation_weight=objective.variation_weight,
-                                reversal_band_v=objective.reversal_band_v,
-                                feedforward_model=nominal, plant=plant,
+                                reversal_band_v=objective.reversal_band_v, plant=plant,
                                 rotor_mount=rotor_mount, integrator=integrator,
                                 sensors=sensors)
         runs = {label: {"mrse": json_number(result.mrse[i]),
@@ -466,9 +498,9 @@ def mujoco_mrse(controller: Any, scenario: Scenario, *, disturbance=None,
 
     The per-step loop of :func:`flexjoint_mj.closed_loop.run`, independent of the
     compiled loop the swarm runs; NaN if it diverged. ``params`` is the simulated plant
-    (default the paper's), which a feed-forward also believes in unless
-    ``feedforward_model`` is given (a plant draw's nominal). ``sensors`` are read as the
-    swarm read them (default ideal), so the two compare like with like.
+    (default the paper's); the controller's feed-forward believes in its own model
+    unless ``feedforward_model`` overrides it. ``sensors`` are read as the swarm read
+    them (default ideal), so the two compare like with like.
     """
     from flexjoint_mj.plant import MujocoPlant
 
