@@ -122,8 +122,7 @@ def _run(controller: Any, scenario: Scenario, *, plant: str = "twin",
          count: int = 1, **options) -> Any:
     batch = ControllerBatch.from_controllers([controller] * count)
     return simulate_batch(batch, scenario, params=params, record=record, plant=plant,
-                          reversal_band_v=REVERSAL_BAND_V, feedforward_model=PAPER_PLANT,
-                          **options)
+                          reversal_band_v=REVERSAL_BAND_V, **options)
 
 
 def tracking_figures(controller: Any, scenario: Scenario | None = None, *,

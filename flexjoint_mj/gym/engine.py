@@ -140,8 +140,9 @@ class EnvBatch:
         self.disturbance = np.zeros((samples, 2)) if disturbance is None else \
             np.ascontiguousarray(disturbance)
         # A copy: the feed-forward's memo hands out read-only arrays.
+        # The observation's feed-forward believes in the model it is given, not the plant.
         self.feedforward = (np.array(scenario_feedforward(settings.feedforward, scenario,
-                                                          self.nominal), order="C")
+                                                          settings.model_params), order="C")
                             if settings.feedforward else np.zeros((samples, 2)))
         self.obs_size = kn.OBSERVATION_SIZE + (2 if settings.feedforward else 0)
         sensors = settings.sensors

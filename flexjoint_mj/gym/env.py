@@ -73,6 +73,9 @@ class FlexJointEnv(gym.Env):
         The paper's pulse-train amplitude added to each motor voltage, V.
     plant_params : PlantParams or str, optional
         The nominal plant or a plant-file path.
+    model_params : PlantParams or str, optional
+        The model of the observation's feed-forward or a plant-file path (default the
+        paper's plant, whatever ``plant_params`` is).
     plant_error : float
         Relative spread of the plant drawn at each reset (0: the nominal plant).
     rotor_mount : {"base", "link"}
@@ -80,7 +83,7 @@ class FlexJointEnv(gym.Env):
     render_mode : {None, "rgb_array"}
         What :meth:`render` returns.
     feedforward : bool or str
-        Whether the observation carries the nominal model's feed-forward voltages.
+        Whether the observation carries the feed-forward voltages of ``model_params``.
     reward : RewardWeights or dict, optional
         The reward's weights.
     limits : TerminationLimits or dict, optional
@@ -101,11 +104,12 @@ class FlexJointEnv(gym.Env):
                  disturbance=0.0, plant_params=None, plant_error=0.0, rotor_mount="base",
                  render_mode=None, feedforward=False, reward=None, limits=None,
                  integrator="auto", plant_error_fields=None, render_size=(320, 240),
-                 duration_s=None) -> None:
+                 duration_s=None, model_params=None) -> None:
         extra = {} if plant_error_fields is None else {"plant_error_fields": plant_error_fields}
         self.settings = env_settings(
             scenario, plant=plant, sensors=sensors, delay_s=delay_s, disturbance=disturbance,
-            plant_params=plant_params, plant_error=plant_error, rotor_mount=rotor_mount,
+            plant_params=plant_params, model_params=model_params, plant_error=plant_error,
+            rotor_mount=rotor_mount,
             integrator=integrator, feedforward=feedforward, reward=reward, limits=limits,
             render_mode=render_mode, render_size=render_size, duration_s=duration_s, **extra)
         self._batch = EnvBatch(self.settings, 1, parallel=False)

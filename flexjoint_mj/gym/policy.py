@@ -12,8 +12,11 @@ environment adds.
 
 The loop's integral action and adaptive estimator take the disturbance into account
 (they see what the motors receive), so the policy is told it (the environment's
-``disturbance`` setting) and the scenario, delay and model, most simply by passing the
-environment: ``as_policy(controller, env)``.
+``disturbance`` setting) and the scenario, delay and the plant's voltage limit, most
+simply by passing the environment: ``as_policy(controller, env)``. The feed-forward,
+planned start and estimators believe in the controller's own model
+(:func:`flexjoint_mj.kinds.files.controller_model`), as in every loop, never in the
+environment's plant.
 
 The policy keeps the state of one episode. It starts a new one by itself on an
 observation of time 0 (every reset's), and :meth:`ControllerPolicy.reset` starts one
@@ -29,6 +32,7 @@ import numpy as np
 from flexjoint_mj.closed_loop import scenario_feedforward
 from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
+from flexjoint_mj.kinds.files import controller_model
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.scenarios import Scenario, get_scenario
 from flexjoint_mj.signals import Disturbance, disturbance_samples
@@ -53,18 +57,24 @@ class ControllerPolicy:
         The environment's measurement delay, s.
     disturbance : Disturbance or None
         The environment's disturbance.
-    model : PlantParams
-        The nominal plant: the feed-forward's model and the plant's voltage limit.
+    model : PlantParams, optional
+        An explicit override of the controller's model (its feed-forward's, planned
+        start's and estimators'); default the controller's own.
+    voltage_limit_v : float
+        The plant's voltage limit, V, which clips what the motors receive (default the
+        paper's 40 V).
     """
 
     def __init__(self, controller, scenario: Scenario, delay_s: float,
-                 disturbance: Disturbance | None, model: PlantParams) -> None:
+                 disturbance: Disturbance | None, model: PlantParams | None = None, *,
+                 voltage_limit_v: float = PAPER_PLANT.voltage_limit) -> None:
         if not callable(controller):
             raise TypeError(f"controller is a {type(controller).__name__}: give a controller "
                             "(q_ref, dq_ref, q, dq) -> u of any kind")
         self.controller = controller
         self.scenario = scenario
-        self.model = model
+        self.model = model = controller_model(controller, model)
+        self.voltage_limit_v = float(voltage_limit_v)
         self.period_s = scenario.control_period_s
         self.delay_steps = scenario.delay_steps(delay_s)
         self.mode = getattr(controller, "feedforward", "none")
@@ -77,7 +87,7 @@ class ControllerPolicy:
         self.gains = np.array(check_integral_gain(getattr(controller, "integral_gain",
                                                           NO_INTEGRAL)))
         self.integrating = has_integral(self.gains)
-        self.control_limit = float(getattr(controller, "voltage_limit", model.voltage_limit))
+        self.control_limit = float(getattr(controller, "voltage_limit", self.voltage_limit_v))
         self._make_stepper = getattr(controller, "stepper", None)
         self._rows = scenario.n_steps + 1
         self.reset()
@@ -120,13 +130,12 @@ class ControllerPolicy:
         if self.integrating:
             u, self._integral = integral_step(u, self._integral, self.gains, q_ref - q, added,
                                               self.period_s, self.control_limit,
-                                              self.model.voltage_limit)
+                                              self.voltage_limit_v)
         if not u.dot(u) < math.inf:
             raise ValueError(f"the controller returned a non-finite voltage {u.tolist()} at "
                              f"t = {obs[_TIME]:.6g} s")
         if self._estimator is not None:
-            self._received[k] = np.clip(u + added, -self.model.voltage_limit,
-                                        self.model.voltage_limit)
+            self._received[k] = np.clip(u + added, -self.voltage_limit_v, self.voltage_limit_v)
         if not self._has_added:
             return u
         # The environment adds the disturbance itself; without one, (u + added) - 0 is
@@ -145,7 +154,7 @@ def as_policy(controller, env=None, *, scenario: str | Scenario | None = None,
         Any kind: T1, IT2, PD, a plug-in (``shipped_controller``, ``load_controller``).
     env : FlexJointEnv, optional
         The environment the policy will run in (any wrapper of it): its scenario,
-        delay, disturbance and nominal plant are taken from it.
+        delay, disturbance and the plant's voltage limit are taken from it.
     scenario : str or Scenario, optional
         Without ``env``: the scenario (default ``"tracking"``, the environment's default).
     delay_s : float, optional
@@ -153,7 +162,8 @@ def as_policy(controller, env=None, *, scenario: str | Scenario | None = None,
     disturbance : float, optional
         Without ``env``: the pulse-train amplitude, V (default 0).
     model : PlantParams, optional
-        Without ``env``: the nominal plant (default the paper's).
+        An explicit override of the controller's model (default its own, the paper's
+        plant for a controller that carries none), with or without ``env``.
 
     Returns
     -------
@@ -167,21 +177,21 @@ def as_policy(controller, env=None, *, scenario: str | Scenario | None = None,
         If ``env`` is not a flexjoint_mj environment, or it is given with settings.
     """
     if env is not None:
-        if any(value is not None for value in (scenario, delay_s, disturbance, model)):
-            raise TypeError("give either env or the settings (scenario, delay_s, disturbance, "
-                            "model), not both")
+        if any(value is not None for value in (scenario, delay_s, disturbance)):
+            raise TypeError("give either env or the settings (scenario, delay_s, "
+                            "disturbance), not both")
         settings = getattr(getattr(env, "unwrapped", env), "settings", None)
         from flexjoint_mj.gym.settings import EnvSettings
 
         if not isinstance(settings, EnvSettings):
             raise TypeError(f"env is a {type(env).__name__}: give a flexjoint_mj environment")
         return ControllerPolicy(controller, settings.scenario, settings.delay_s,
-                                settings.disturbance, settings.plant_params)
+                                settings.disturbance, model,
+                                voltage_limit_v=settings.plant_params.voltage_limit)
     if scenario is None:
         scenario = "tracking"
     if isinstance(scenario, str):
         scenario = get_scenario(scenario)
     amplitude = 0.0 if disturbance is None else float(disturbance)
     return ControllerPolicy(controller, scenario, 0.0 if delay_s is None else float(delay_s),
-                            Disturbance(amplitude) if amplitude != 0.0 else None,
-                            PAPER_PLANT if model is None else model)
+                            Disturbance(amplitude) if amplitude != 0.0 else None, model)

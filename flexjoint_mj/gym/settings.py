@@ -127,8 +127,11 @@ class EnvSettings:
     disturbance_v : float
         Amplitude of the paper's pulse train added to each motor voltage, V (0: none).
     plant_params : PlantParams
-        The nominal plant: simulated as it is when ``plant_error`` is 0, the model of the
-        observation's feed-forward always.
+        The nominal plant: simulated as it is when ``plant_error`` is 0, the centre of
+        the draws otherwise.
+    model_params : PlantParams
+        The model of the observation's feed-forward (what the agent is told the arm
+        is): the paper's plant by default, never ``plant_params`` unless given as such.
     plant_error : float
         Each reset draws a plant with the fields of ``plant_error_fields`` scaled by
         independent uniform factors in ``[1 - plant_error, 1 + plant_error]``
@@ -157,6 +160,7 @@ class EnvSettings:
     delay_s: float = 0.0
     disturbance_v: float = 0.0
     plant_params: PlantParams = PAPER_PLANT
+    model_params: PlantParams = PAPER_PLANT
     plant_error: float = 0.0
     plant_error_fields: tuple[str, ...] = STUDY_FIELDS
     rotor_mount: str = "base"
@@ -188,14 +192,14 @@ class EnvSettings:
         return OBSERVATION_FIELDS + (FEEDFORWARD_FIELDS if self.feedforward else ())
 
 
-def _plant_params(value: Any) -> PlantParams:
+def _plant_params(value: Any, name: str = "plant_params") -> PlantParams:
     if value is None:
         return PAPER_PLANT
     if isinstance(value, PlantParams):
         return value
     if isinstance(value, (str, pathlib.Path)):
         return read_plant_file(value)
-    raise TypeError(f"plant_params is a {type(value).__name__}: give PlantParams, a plant-file "
+    raise TypeError(f"{name} is a {type(value).__name__}: give PlantParams, a plant-file "
                     "path (JSON) or None for the paper's plant")
 
 
@@ -224,7 +228,8 @@ def _record(cls, value: Any, name: str):
 def env_settings(scenario: str | Scenario = "tracking", *, plant: str = "mujoco",
                  sensors: str | SensorSettings | None = "ideal", delay_s: float = 0.0,
                  disturbance: float = 0.0, plant_params: PlantParams | str | None = None,
-                 plant_error: float = 0.0, plant_error_fields=STUDY_FIELDS,
+                 model_params: PlantParams | str | None = None, plant_error: float = 0.0,
+                 plant_error_fields=STUDY_FIELDS,
                  rotor_mount: str = "base", integrator: str = "auto",
                  feedforward: bool | str = False, reward: RewardWeights | Mapping | None = None,
                  limits: TerminationLimits | Mapping | None = None,
@@ -246,6 +251,10 @@ def env_settings(scenario: str | Scenario = "tracking", *, plant: str = "mujoco"
         Amplitude of the paper's pulse train, V (as ``simulate --disturbance``).
     plant_params : PlantParams, str or None
         The nominal plant, or a plant-file path; None: the paper's.
+    model_params : PlantParams, str or None
+        The model the observation's feed-forward is computed from, or a plant-file
+        path; None: the paper's plant (not ``plant_params``: the agent is not handed
+        the arm's constants).
     plant_error : float
         Relative spread of the plant drawn at each reset, in [0, 1).
     plant_error_fields : sequence of str
@@ -255,7 +264,7 @@ def env_settings(scenario: str | Scenario = "tracking", *, plant: str = "mujoco"
     integrator : {"auto", "ark", "rk4"}
         The plant's integrator.
     feedforward : bool or str
-        Whether the observation carries the nominal model's feed-forward (True:
+        Whether the observation carries the feed-forward of ``model_params`` (True:
         ``"flatness"``; or ``"flatness+start"``).
     reward : RewardWeights or dict, optional
         The reward's weights (default :class:`RewardWeights`).
@@ -316,7 +325,8 @@ def env_settings(scenario: str | Scenario = "tracking", *, plant: str = "mujoco"
         scenario=scenario, plant=plant, sensors=chosen, delay_s=_finite("delay_s", delay_s),
         disturbance_v=as_finite("disturbance", disturbance),
         plant_params=_plant_params(plant_params),
-        plant_error=spread, plant_error_fields=tuple(plant_error_fields),
+        model_params=_plant_params(model_params, "model_params"), plant_error=spread,
+        plant_error_fields=tuple(plant_error_fields),
         rotor_mount=rotor_mount, integrator=integrator, feedforward=_feedforward(feedforward),
         reward=_record(RewardWeights, reward, "reward"),
         limits=_record(TerminationLimits, limits, "limits"), render_mode=render_mode,

@@ -53,10 +53,10 @@ class FlexJointVectorEnv(VectorEnv):
         waking the thread pool costs more than it saves).
     **options
         Every other keyword of :class:`~flexjoint_mj.gym.FlexJointEnv` (``plant``,
-        ``sensors``, ``delay_s``, ``disturbance``, ``plant_params``, ``plant_error``,
-        ``rotor_mount``, ``feedforward``, ``reward``, ``limits``, ``integrator``,
-        ``plant_error_fields``, ``duration_s``); ``render_mode`` must be None (render a
-        single environment).
+        ``sensors``, ``delay_s``, ``disturbance``, ``plant_params``, ``model_params``,
+        ``plant_error``, ``rotor_mount``, ``feedforward``, ``reward``, ``limits``,
+        ``integrator``, ``plant_error_fields``, ``duration_s``); ``render_mode`` must be
+        None (render a single environment).
     """
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}

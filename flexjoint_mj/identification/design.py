@@ -162,8 +162,9 @@ def _record(scenario, nominal: PlantParams, sensors: SensorSettings, controller,
         batch = ControllerBatch.from_controllers([shipped_controller(controller, tuned_for)])
     else:
         batch = ControllerBatch("pd", np.zeros((1, 4)))  # open loop: only the voltages
-    result = simulate_batch(batch, scenario, params=nominal, feedforward_model=nominal,
-                            record=True, sensors=sensors, disturbance=driven)
+    # The controller believes in its own model, as simulate runs it on the arm later.
+    result = simulate_batch(batch, scenario, params=nominal, record=True, sensors=sensors,
+                            disturbance=driven)
     state, voltage = result.state[0], result.voltage[0]
     sensed = result.sensed[0] if result.sensed is not None else state[:, 0:4]
     run = RunData(name=scenario.name, time_s=result.time_s, voltage=voltage,

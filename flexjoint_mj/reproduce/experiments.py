@@ -124,8 +124,8 @@ def run_controllers(label: str, controllers: Sequence[Any], scenario: Scenario, 
     threads : int, optional
         Twin worker threads.
     feedforward_model : PlantParams, optional
-        The model a feed-forward believes in (default ``params`` when it is one plant,
-        else the paper's).
+        An override of the model the controllers' feed-forward believes in (default
+        their own, :func:`flexjoint_mj.kinds.files.controller_model`; never ``params``).
     sensors : SensorSettings, optional
         What the controllers measure (:mod:`flexjoint_mj.sensors`; one noise
         realisation, of ``sensors.noise_seed``, for the whole batch); default the

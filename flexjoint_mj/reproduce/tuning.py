@@ -33,7 +33,7 @@ import numpy as np
 
 from flexjoint_mj import __version__
 from flexjoint_mj.controllers import TUNED_DIR, load_controller, save_controller
-from flexjoint_mj.kinds.files import with_feedforward
+from flexjoint_mj.kinds.files import controller_model, with_feedforward
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.reproduce.settings import STUDY_KINDS, StudyKind, TuningSettings
 from flexjoint_mj.scenarios import get_scenario
@@ -199,6 +199,11 @@ def load_tuning(path: pathlib.Path, kind: StudyKind, *, source: str,
                                or saved.get(k) != expected[k])
             raise ValueError(f"{path}: was tuned with other settings ({', '.join(differing)} "
                              "differ); remove it, or choose another --out folder")
+        # A tuning believes in the plant it was tuned on; a file without that "model"
+        # (from before controllers carried one) would believe in the paper's plant.
+        if controller_model(controller).to_dict() != expected.get("plant_params"):
+            raise ValueError(f"{path}: its controller's model is not the plant it was tuned "
+                             "on; remove it to redo that tuning")
     # The settings name what differs; this catches a file edited after tuning.
     if feedforward is not None and controller.feedforward != feedforward:
         raise ValueError(f"{path}: its controller has feed-forward "
