@@ -11,6 +11,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from flexjoint_mj.params import PlantParams
+
 __all__ = ["Plant", "Controller", "KindController"]
 
 
@@ -55,10 +57,16 @@ class KindController(Controller, Protocol):
         The kind's name.
     voltage_limit : float
         The controller's own saturation, V.
+    model : PlantParams
+        The plant the controller believes in: the constants of its feed-forward, planned
+        start and observer wherever it runs (the paper's plant unless set; the loops read
+        it through :func:`flexjoint_mj.kinds.files.controller_model`, never handing the
+        controller the simulated plant's constants).
     """
 
     kind: str
     voltage_limit: float
+    model: PlantParams
 
     def to_vector(self) -> np.ndarray:
         """Return the contract parameter vector (joint 1's block, then joint 2's)."""

@@ -11,7 +11,10 @@ compares kind names.
 A controller object of any kind offers (see :class:`flexjoint_mj.protocols.Controller`):
 ``kind`` (the record's name), ``voltage_limit`` (V), ``__call__(q_ref, dq_ref, q, dq)
 -> u`` (V), ``to_vector()``, ``to_dict()`` (the parameter-file form) and ``options()``
-(its option values, as the kind's ``from_vector`` takes them); a controller whose law
+(its option values, as the kind's ``from_vector`` takes them); its class is a dataclass
+with the fields ``feedforward``, ``integral_gain`` and ``model`` (the plant it believes
+in), which the parameter-file layer reads and writes for every kind
+(:mod:`flexjoint_mj.kinds.files`); a controller whose law
 keeps state also offers ``stepper(control_period_s)``, a fresh per-run callable the
 per-step loop uses instead (see :mod:`flexjoint_mj.kinds.generic`, which gives all of
 this to kinds of per-joint laws).
@@ -139,7 +142,11 @@ class ControllerKind:
         ``ValueError`` naming the controller (row) and the value that is invalid.
     options : mapping
         The kind's options and their defaults (e.g. ``{"type_reduction": "km"}``):
-        settings a controller carries that the swarm does not tune.
+        settings a controller carries that the swarm does not tune. An option named
+        ``model`` is the controller's model (a :class:`~flexjoint_mj.params.PlantParams`,
+        the one every controller carries): a kind whose law uses the plant's constants
+        (the PD's gravity compensation) declares it and gets the controller's model in
+        it; no other kind needs it for the loops' feed-forward.
     check_options : callable or None
         ``check_options(**options) -> dict``: validated option values (``ValueError``
         otherwise); None accepts the defaults' keys as they are.

@@ -9,8 +9,10 @@ base, the paper's nine by default) and, for IT2, ``type_reduction``.
 searched log-uniformly in a :class:`flexjoint_mj.search_space.ParameterBox`
 (``kp`` 0.1 to 1000 V/rad, ``kd`` 0.01 to 100 V·s/rad: a link-side PD is stable for
 roughly Kp 5–60 V/rad and Kd up to 3–10 V·s/rad, and the box holds that band with a
-decade or more on either side); options ``gravity_compensation`` and ``model`` (the
-plant constants the compensation believes in).
+decade or more on either side); options ``gravity_compensation`` and ``model``: the
+controller's model (:func:`flexjoint_mj.kinds.files.controller_model`, a parameter
+file's ``"model"``), which its gravity compensation believes in as its feed-forward
+does; a batch fills the option from its own ``model``, so the two are one setting.
 
 The registry registers :data:`BUILTIN_KINDS` on first use. Importing this module
 compiles nothing (the twin's compiled laws load on first use).
@@ -31,7 +33,7 @@ from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.search import FuzzySearchSpace
 from flexjoint_mj.fuzzy.type_reduction import INTERVAL_REDUCERS, check_type_reduction
 from flexjoint_mj.kinds.base import ControllerKind, TwinLaw
-from flexjoint_mj.params import PAPER_PLANT, PlantParams
+from flexjoint_mj.params import PAPER_PLANT, PlantParams, check_plant
 from flexjoint_mj.search_space import Coordinate, ParameterBox
 
 __all__ = ["T1", "IT2", "PD", "BUILTIN_KINDS"]
@@ -204,9 +206,7 @@ def _pd_twin_law(*, gravity_compensation: bool, model: PlantParams) -> TwinLaw:
 
 
 def _pd_options(*, gravity_compensation: bool, model: PlantParams) -> dict[str, Any]:
-    if not isinstance(model, PlantParams):
-        raise ValueError(f"model is a {type(model).__name__}: give PlantParams")
-    return {"gravity_compensation": bool(gravity_compensation), "model": model}
+    return {"gravity_compensation": bool(gravity_compensation), "model": check_plant(model)}
 
 
 def _describe_pd(controller: PDController) -> dict[str, Any]:
