@@ -93,7 +93,7 @@ def build_parser() -> OneLineParser:
                              f"paper procedure's (default {DEFAULT_TUNING})")
     parser.add_argument("--feedforward", choices=FEEDFORWARD_MODES, default=None,
                         help="reference feed-forward, overriding the controller's own "
-                             "(flatness: from the reference and the nominal model; "
+                             "(flatness: from the reference and the controller's model; "
                              "flatness+start: the same after a planned start from the "
                              "scenario's initial state onto the reference; +adaptive: "
                              "corrected online by the motors' identified voltage "
