@@ -100,6 +100,10 @@ class PDController:
     integral_gain : (float, float)
         Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
         after this law (:mod:`flexjoint_mj.integral`); default none, ``(0, 0)``.
+    observer : ObserverSettings or None
+        Observer-based feedback (:mod:`flexjoint_mj.observer`): the law acts on the
+        observed error from the planned state and the estimated disturbances are
+        cancelled; default None, none (the parameter file's ``"observer"``).
     """
 
     joints: tuple[PDGains, PDGains]
@@ -108,6 +112,7 @@ class PDController:
     model: PlantParams = PAPER_PLANT
     feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    observer: Any = None
     # ((kp, kd), (kp, kd)) as one array for pd_voltages, made by __post_init__.
     _gains: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
 

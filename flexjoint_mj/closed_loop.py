@@ -32,6 +32,7 @@ import numpy as np
 
 from flexjoint_mj.feedforward import is_adaptive
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral, integral_step
+from flexjoint_mj.observer import observer_run
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.protocols import Controller, Plant
 from flexjoint_mj.scenarios import Scenario
@@ -140,6 +141,15 @@ def _check_period(plant, scenario) -> None:
         )
 
 
+def _observed_law(law, observer, k: int, y: np.ndarray, limit: float) -> np.ndarray:
+    """The law on the observed error from the planned state, with the observer's feedback
+    joined within the controller's limit (``y``: what the controller sees at ``t_k``)."""
+    u_observer, observed = observer.feedback_voltage(k, y[None, 0:4])
+    plan = observer.planned[k]
+    u = law(plan[0:2], plan[4:6], observed[0, 0:2], observed[0, 2:4])
+    return np.clip(u + u_observer[0], -limit, limit)
+
+
 def run(plant: Plant, controller: Controller, scenario: Scenario, *,
         disturbance: Disturbance | None = None, delay_s: float = 0.0,
         params: PlantParams | None = None,
@@ -209,8 +219,10 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     time_s, q_ref, dq_ref = scenario.sampled_reference()
     added = disturbance_samples(disturbance, time_s)
     mode = getattr(controller, "feedforward", "none")
-    u_ff = scenario_feedforward(mode, scenario,
-                                params if feedforward_model is None else feedforward_model)
+    model = params if feedforward_model is None else feedforward_model
+    u_ff = scenario_feedforward(mode, scenario, model)
+    # Observer-based feedback (flexjoint_mj.observer), when the controller asks for it.
+    observer = observer_run(controller, scenario, model, u_ff)
     if added is not None:
         u_ff = u_ff + added
 
@@ -260,7 +272,8 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
     for k in range(steps):
         y = push(x if reader is None else sensed[k])
         seen[k] = y
-        u = law(q_rows[k], dq_rows[k], y[0:2], y[4:6])
+        u = (law(q_rows[k], dq_rows[k], y[0:2], y[4:6]) if observer is None else
+             _observed_law(law, observer, k, y, control_limit))
         u_ctrl[k] = u
         added_k = added_rows[k] if added_rows is not None else zero_row
         if estimator is not None and k >= delay_steps:
@@ -281,6 +294,8 @@ def run(plant: Plant, controller: Controller, scenario: Scenario, *,
             break
         if estimator is not None:
             received[k] = np.clip(u + added_k, -params.voltage_limit, params.voltage_limit)
+        if observer is not None:
+            observer.commanded_voltage(k, (u + observer.feedforward[k] + correction[k])[None])
         try:
             x = step(u + added_k if added_rows is not None else u)
         except FloatingPointError as error:

@@ -203,6 +203,10 @@ class FuzzyController:
         Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
         after this law (keyword; :mod:`flexjoint_mj.integral`). Default ``(0, 0)``,
         none, the paper's.
+    observer : ObserverSettings or None
+        Observer-based feedback (:mod:`flexjoint_mj.observer`): the law acts on the
+        observed error from the planned state and the estimated disturbances are
+        cancelled; default None, none (the parameter file's ``"observer"``).
 
     Notes
     -----
@@ -215,6 +219,7 @@ class FuzzyController:
     voltage_limit: float = dataclasses.field(default=PAPER_PLANT.voltage_limit, kw_only=True)
     feedforward: str = dataclasses.field(default="none", kw_only=True)
     integral_gain: tuple[float, float] = dataclasses.field(default=NO_INTEGRAL, kw_only=True)
+    observer: Any = dataclasses.field(default=None, kw_only=True)
     _params: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _scales: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _method: int = dataclasses.field(init=False, repr=False, compare=False)

@@ -153,6 +153,13 @@ class ControllerKind:
         ``swarm_options(**options) -> dict``: options the swarm's twin may evaluate in
         place of these because they give the same numbers faster (IT2: every interval
         reducer as the exact enumeration); None: the options as they are.
+    observer_feedback : callable or None
+        ``observer_feedback(rows, model, period_s, observer) -> (B, 2, 16)``: the
+        observer-based state feedback of each vector (``rows`` ``(B, dims)``), the
+        :class:`flexjoint_mj.observer.FeedbackGains` ``[state, integral]`` per joint,
+        for a kind whose feedback is the observer's (the LQR kind's): its controllers
+        always run with an observer. None: the kind's own law acts on the observed error
+        when a controller asks for an observer.
     """
 
     name: str
@@ -168,6 +175,7 @@ class ControllerKind:
     describe: Callable[[Any], dict] | None = None
     plot_parameters: Callable[[Any, Any], None] | None = None
     swarm_options: Callable[..., dict] | None = None
+    observer_feedback: Callable[..., np.ndarray] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not NAME_PATTERN.match(self.name):

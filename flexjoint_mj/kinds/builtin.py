@@ -31,10 +31,11 @@ from flexjoint_mj.fuzzy.rules import PAPER_RULES, RuleBase
 from flexjoint_mj.fuzzy.search import FuzzySearchSpace
 from flexjoint_mj.fuzzy.type_reduction import INTERVAL_REDUCERS, check_type_reduction
 from flexjoint_mj.kinds.base import ControllerKind, TwinLaw
+from flexjoint_mj.lqr import LQR_WEIGHT_NAMES, LQRController, check_lqr_vectors
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 from flexjoint_mj.search_space import Coordinate, ParameterBox
 
-__all__ = ["T1", "IT2", "PD", "BUILTIN_KINDS"]
+__all__ = ["T1", "IT2", "PD", "LQR", "BUILTIN_KINDS"]
 
 _SCALING = ("k1", "k2", "k0")
 
@@ -229,5 +230,53 @@ PD = (ControllerKind(
     describe=_describe_pd,
 ))
 
-BUILTIN_KINDS = (T1, IT2, PD)
+# --- LQR baseline -------------------------------------------------------------------
+
+# Per joint, log-uniformly: the link-angle weight from 1e2 to 1e9 V²/rad² (an error of
+# 0.1 rad to 30 µrad worth 1 V), the speed weight from 1e-3 to 1e5 V²s²/rad², the integral
+# weight from 1e2 to 1e11 V²/(rad·s)².
+_LQR_BOX = ParameterBox("lqr", (Coordinate("angle", 1e2, 1e9), Coordinate("speed", 1e-3, 1e5),
+                                Coordinate("integral", 1e2, 1e11)))
+
+
+def _lqr_numpy_law(rows, z1, z2, u_kind, limit, period_s, state):
+    # The kind's own law adds nothing: its feedback is the observer's.
+    return np.zeros(np.shape(z1))
+
+
+def _lqr_twin_law() -> TwinLaw:
+    from flexjoint_mj.baseline_laws import zero_law
+
+    return TwinLaw(numpy=_lqr_numpy_law, compiled=zero_law)
+
+
+def _lqr_feedback(rows: np.ndarray, model: PlantParams, period_s: float,
+                  observer: Any) -> np.ndarray:
+    from flexjoint_mj.observer import feedback_row
+
+    return np.stack([feedback_row(LQRController.from_vector(row, observer=observer)
+                                  .observer_feedback(model, period_s)) for row in rows])
+
+
+def _describe_lqr(controller: LQRController) -> dict[str, Any]:
+    vector = controller.to_vector()
+    return {f"j{j + 1}.{name}": float(vector[3 * j + i])
+            for j in range(2) for i, name in enumerate(LQR_WEIGHT_NAMES)}
+
+
+LQR = ControllerKind(
+    name="lqr",
+    description="LQR state feedback with integral action on a Kalman observer of the state "
+                "and of voltage and link-torque disturbances (the state-feedback baseline)",
+    per_joint_names=LQR_WEIGHT_NAMES,
+    from_vector=LQRController.from_vector,
+    from_dict=LQRController.from_dict,
+    search_space=_LQR_BOX.with_ranges,
+    twin_law=_lqr_twin_law,
+    check_vectors=check_lqr_vectors,
+    describe=_describe_lqr,
+    observer_feedback=_lqr_feedback,
+)
+
+BUILTIN_KINDS = (T1, IT2, PD, LQR)
 """The package's own kinds, in the order commands list them."""

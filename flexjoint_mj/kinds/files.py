@@ -13,8 +13,11 @@ the feed-forward starts with a planned start from the scenario's initial state, 
 ``true``: the feed-forward is corrected by the motors' voltage equations identified
 online, the ``"+adaptive"`` modes, :mod:`flexjoint_mj.adaptation`), ``"integral_gain"``
 (two numbers >= 0, V/(rad·s), joint 1's and joint 2's integral action on the error,
-:mod:`flexjoint_mj.integral`; absent, the default, is none), and ``"meta"``, the file's
-provenance (command, seed, version).
+:mod:`flexjoint_mj.integral`; absent, the default, is none), ``"observer"`` (an object of
+:class:`flexjoint_mj.observer.ObserverSettings` fields: the law acts on the observed error
+and the estimated disturbances are cancelled; absent, the default, is none, except for the
+LQR kind, whose feedback is the observer's), and ``"meta"``, the file's provenance
+(command, seed, version).
 The formats are described in ``docs/file-formats.md``.
 
 Every malformed file raises :class:`ParameterFileError` (a ``ValueError``) whose
@@ -36,10 +39,11 @@ from flexjoint_mj.atomic import atomic_write_bytes
 from flexjoint_mj.feedforward import check_feedforward, is_adaptive, planned_voltages_mode
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
+from flexjoint_mj.observer import ObserverSettings
 
 __all__ = ["ParameterFileError", "controller_from_dict", "controller_to_dict",
            "load_controller", "save_controller", "file_data", "with_feedforward",
-           "feedforward_keys", "with_integral", "FILE_KEYS", "FEEDFORWARD_STARTS"]
+           "feedforward_keys", "with_integral", "with_observer", "FILE_KEYS", "FEEDFORWARD_STARTS"]
 
 
 class ParameterFileError(ValueError):
@@ -91,8 +95,11 @@ def controller_from_dict(data: Any) -> Any:
         mode = _file_feedforward(data)
         gains = (check_integral_gain(data["integral_gain"]) if "integral_gain" in data
                  else NO_INTEGRAL)
+        observer = (ObserverSettings.from_dict(data["observer"]) if "observer" in data
+                    else None)
         controller = kind.from_dict(body)
         controller = with_feedforward(controller, mode) if mode != "none" else controller
+        controller = with_observer(controller, observer) if observer is not None else controller
         return with_integral(controller, gains) if has_integral(gains) else controller
     except ParameterFileError:
         raise
@@ -101,7 +108,7 @@ def controller_from_dict(data: Any) -> Any:
 
 
 FILE_KEYS = ("meta", "feedforward", "feedforward_start", "feedforward_adaptive",
-             "integral_gain")
+             "integral_gain", "observer")
 """The top-level keys every kind's file may carry, which no kind's parser sees."""
 
 FEEDFORWARD_STARTS = ("reference", "planned")
@@ -208,6 +215,34 @@ def with_integral(controller: Any, gains: Any) -> Any:
     return dataclasses.replace(controller, integral_gain=gains)
 
 
+def with_observer(controller: Any, settings: Any) -> Any:
+    """Return ``controller`` with its observer-based feedback set to ``settings``.
+
+    Parameters
+    ----------
+    controller : controller
+        A controller whose class is a dataclass with an ``observer`` field (every
+        built-in kind's and :func:`~flexjoint_mj.kinds.joint_law_kind`'s).
+    settings : ObserverSettings or None
+        The observer (:mod:`flexjoint_mj.observer`); None for none.
+
+    Raises
+    ------
+    ValueError
+        On settings that are not ObserverSettings, or a controller without the field.
+    """
+    if settings is not None and not isinstance(settings, ObserverSettings):
+        raise ValueError(f"observer is a {type(settings).__name__}: give ObserverSettings")
+    if getattr(controller, "observer", None) == settings:
+        return controller
+    fields = ({f.name for f in dataclasses.fields(controller)}
+              if dataclasses.is_dataclass(controller) else set())
+    if "observer" not in fields:
+        raise ValueError(f"{type(controller).__name__} controllers carry no observer setting: "
+                         "give the kind's controller class an 'observer' field")
+    return dataclasses.replace(controller, observer=settings)
+
+
 def controller_to_dict(controller: Any) -> dict[str, Any]:
     """Return a controller's parameter-file form, its feed-forward and integral included.
 
@@ -226,6 +261,9 @@ def controller_to_dict(controller: Any) -> dict[str, Any]:
     gains = getattr(controller, "integral_gain", NO_INTEGRAL)
     if has_integral(gains):
         data["integral_gain"] = list(check_integral_gain(gains))
+    observer = getattr(controller, "observer", None)
+    if observer is not None:
+        data["observer"] = observer.to_dict()
     return data
 
 

@@ -262,6 +262,10 @@ class JointLawController:
         Integral gains of joint 1 and joint 2, V/(rad·s), applied by every closed loop
         after this law (:mod:`flexjoint_mj.integral`); default none, ``(0, 0)``; the
         parameter file carries it.
+    observer : ObserverSettings or None
+        Observer-based feedback (:mod:`flexjoint_mj.observer`): the law acts on the
+        observed error from the planned state and the estimated disturbances are
+        cancelled; default None, none (the parameter file's ``"observer"``).
 
     Raises
     ------
@@ -275,6 +279,7 @@ class JointLawController:
     voltage_limit: float = DEFAULT_VOLTAGE_LIMIT_V
     feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    observer: Any = None
     _law: Any = dataclasses.field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -311,6 +316,7 @@ class JointLawController:
         return (self.kind == other.kind and self.voltage_limit == other.voltage_limit
                 and self.feedforward == other.feedforward
                 and self.integral_gain == other.integral_gain
+                and self.observer == other.observer
                 and np.array_equal(self.values, other.values))
 
     __hash__ = None  # type: ignore[assignment]  # equal controllers hold equal arrays, which do not hash
@@ -318,7 +324,7 @@ class JointLawController:
     def __reduce__(self):
         # By the kind's name: a pickled controller is rebuilt from the registry.
         return (JointLawController, (self.kind, self.values, self.voltage_limit,
-                                     self.feedforward, self.integral_gain))
+                                     self.feedforward, self.integral_gain, self.observer))
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

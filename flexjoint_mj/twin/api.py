@@ -366,9 +366,18 @@ def _run_compiled(problem: Problem, record: bool, sum_caps: np.ndarray
         counts[loop_kernels.C_ADAPTIVE] = 1
         loop_kernels.write_adaptive_settings(problem.feedforward_model,
                                              problem.scenario.control_period_s, settings)
+    if problem.observer is not None:
+        design = problem.observer
+        counts[loop_kernels.C_OBSERVER] = 1
+        counts[loop_kernels.C_OBSERVER_DELAY] = design.delay_steps
+        settings[loop_kernels.S_OBSERVER_LIMIT] = problem.feedforward_model.voltage_limit
+        observer = np.hstack([design.transition, design.input, design.gain])
+        planned, feedback = np.array(problem.planned), np.array(problem.feedback)
+    else:
+        observer, planned, feedback = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((runs, 1, 1))
     loop_kernels.kernel()(law.compiled, advance, law.mode, *inputs, handles, models, counts,
-                          settings, sum_caps, record, out, flags, state, voltage, control,
-                          sensed)
+                          settings, sum_caps, observer, planned, feedback, record, out, flags,
+                          state, voltage, control, sensed)
     del keep  # the MuJoCo models and data behind the handles may go from here on
     records = {"mrse": out[:, loop_kernels.O_MRSE], "cost": out[:, loop_kernels.O_COST],
                "evaluations": out[:, loop_kernels.O_EVALUATIONS],
@@ -443,6 +452,7 @@ def _result(problem: Problem, records: dict[str, np.ndarray], record: bool,
         "options": batch.json_options(),
         "feedforward": batch.feedforward,
         "integral_gains": batch.integral_rows().tolist(),
+        "observer": None if batch.observer is None else batch.observer.to_dict(),
         "variation_weight": problem.variation_weight,
         "reversal_band_v": problem.reversal_band_v,
         "runs": problem.runs,

@@ -19,7 +19,7 @@ import numpy as np
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL
 from flexjoint_mj.kinds.registry import KindError, get_kind
-from flexjoint_mj.params import PAPER_PLANT
+from flexjoint_mj.params import PAPER_PLANT, PlantParams
 
 __all__ = ["ControllerBatch"]
 
@@ -42,6 +42,10 @@ class ControllerBatch:
         The integral gains of both joints, V/(rad·s) (:mod:`flexjoint_mj.integral`), for
         all controllers or one pair per controller (the vectors' leading shape); default
         none (zeros). Stored as ``integral_gains``, one pair per controller.
+    observer : ObserverSettings, optional
+        The observer-based feedback the controllers run with (:mod:`flexjoint_mj.observer`),
+        shared by the batch; None (the default) for none, except for a kind whose feedback
+        is the observer's (the LQR kind), which then gets the default settings.
     **options
         The kind's options (``type_reduction="exact"`` for IT2,
         ``gravity_compensation=True`` for PD, ...); the kind's defaults otherwise.
@@ -55,11 +59,11 @@ class ControllerBatch:
     """
 
     __slots__ = ("kind", "vectors", "voltage_limit", "feedforward", "integral_gains",
-                 "options", "spec", "_law")
+                 "observer", "options", "spec", "_law")
 
     def __init__(self, kind: str, vectors: Any, *,
                  voltage_limit: float = PAPER_PLANT.voltage_limit, feedforward: str = "none",
-                 integral_gain: Any = None, **options: Any) -> None:
+                 integral_gain: Any = None, observer: Any = None, **options: Any) -> None:
         try:
             spec = get_kind(kind)
         except KindError as error:
@@ -86,9 +90,11 @@ class ControllerBatch:
         array.setflags(write=False)
         feedforward = check_feedforward(feedforward)
         gains = _integral_gains(integral_gain, array.shape[:-1])
+        observer = _observer(observer, spec)
         for name, value in (("kind", spec.name), ("vectors", array), ("voltage_limit", limit),
                             ("feedforward", feedforward), ("integral_gains", gains),
-                            ("options", values), ("spec", spec), ("_law", None)):
+                            ("observer", observer), ("options", values), ("spec", spec),
+                            ("_law", None)):
             object.__setattr__(self, name, value)
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -105,7 +111,7 @@ class ControllerBatch:
         # Rebuilt through the constructor (validation included) when pickled, e.g. to
         # send a batch to another process.
         return (_rebuild, (self.kind, self.vectors, self.voltage_limit, self.feedforward,
-                           dict(self.options), self.integral_gains))
+                           dict(self.options), self.integral_gains, self.observer))
 
     def __repr__(self) -> str:
         return f"ControllerBatch({self.kind!r}, shape={self.shape}, options={dict(self.options)})"
@@ -141,6 +147,28 @@ class ControllerBatch:
     def integral_rows(self) -> np.ndarray:
         """Return the integral gains as a C-contiguous ``(B, 2)`` matrix, V/(rad·s)."""
         return np.ascontiguousarray(self.integral_gains.reshape(self.size, 2))
+
+    def feedback_rows(self, model: PlantParams, period_s: float) -> np.ndarray | None:
+        """Return each controller's observer-based feedback, ``(B, 2, 16)``, or None.
+
+        Per joint the state gains (14, :class:`flexjoint_mj.observer.FeedbackGains`) and
+        the integral gains (2), from the controllers' own ``model``; None for a batch
+        without an observer.
+        """
+        if self.observer is None:
+            return None
+        from flexjoint_mj.observer import N_ESTIMATE, feedback_row, no_state_feedback
+
+        if self.spec.observer_feedback is not None:
+            rows = np.asarray(self.spec.observer_feedback(self.rows(), model, period_s,
+                                                          self.observer), dtype=float)
+            if rows.shape != (self.size, 2, N_ESTIMATE + 2) or not np.all(np.isfinite(rows)):
+                raise ValueError(f"controller kind {self.kind!r}: observer_feedback gave shape "
+                                 f"{rows.shape}, expected {(self.size, 2, N_ESTIMATE + 2)} "
+                                 "finite values")
+            return np.ascontiguousarray(rows)
+        row = feedback_row(no_state_feedback(model, self.observer.operating_point_rad))
+        return np.ascontiguousarray(np.broadcast_to(row, (self.size, 2, N_ESTIMATE + 2)))
 
     def law(self):
         """Return the kind's :class:`~flexjoint_mj.kinds.TwinLaw` for this batch's options."""
@@ -182,18 +210,19 @@ class ControllerBatch:
 
         def shared(controller):
             return (controller.options(), controller.voltage_limit,
-                    getattr(controller, "feedforward", "none"))
+                    getattr(controller, "feedforward", "none"),
+                    getattr(controller, "observer", None))
 
-        options, limit, feedforward = shared(first)
-        if any(shared(c) != (options, limit, feedforward) for c in controllers[1:]):
+        options, limit, feedforward, observer = shared(first)
+        if any(shared(c) != (options, limit, feedforward, observer) for c in controllers[1:]):
             raise ValueError("the controllers of one batch must share their options (type "
-                             "reducer, gravity compensation, ...), voltage limit and "
-                             "feed-forward")
+                             "reducer, gravity compensation, ...), voltage limit, "
+                             "feed-forward and observer")
         vectors = np.stack([np.asarray(c.to_vector(), dtype=float) for c in controllers])
         gains = np.array([getattr(c, "integral_gain", NO_INTEGRAL) for c in controllers],
                          dtype=float)
         merged = {**options, "voltage_limit": limit, "feedforward": feedforward,
-                  "integral_gain": gains, **settings}
+                  "integral_gain": gains, "observer": observer, **settings}
         return cls(kinds.pop(), vectors, **merged)
 
 
@@ -216,8 +245,23 @@ def _integral_gains(value: Any, shape: tuple[int, ...]) -> np.ndarray:
     return gains
 
 
+def _observer(value: Any, spec: Any) -> Any:
+    """The batch's observer settings: None, or ObserverSettings (a kind that needs one gets
+    the defaults)."""
+    if value is None and spec.observer_feedback is None:
+        return None
+    from flexjoint_mj.observer import ObserverSettings
+
+    if value is None:
+        return ObserverSettings()
+    if not isinstance(value, ObserverSettings):
+        raise ValueError(f"observer is a {type(value).__name__}: give "
+                         "flexjoint_mj.observer.ObserverSettings or None")
+    return value
+
+
 def _rebuild(kind: str, vectors: np.ndarray, voltage_limit: float, feedforward: str,
-             options: dict[str, Any], integral_gains: np.ndarray | None = None
-             ) -> ControllerBatch:
+             options: dict[str, Any], integral_gains: np.ndarray | None = None,
+             observer: Any = None) -> ControllerBatch:
     return ControllerBatch(kind, vectors, voltage_limit=voltage_limit, feedforward=feedforward,
-                           integral_gain=integral_gains, **options)
+                           integral_gain=integral_gains, observer=observer, **options)

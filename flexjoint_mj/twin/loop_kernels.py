@@ -52,6 +52,12 @@ from flexjoint_mj.adaptation import Estimator
 from flexjoint_mj.twin import advance as adv
 from flexjoint_mj.twin.advance import ADVANCE_TYPE, M_EVALUATIONS, M_STEP, N_MEMORY, S_PERIOD
 from flexjoint_mj.twin.law import LAW_TYPE
+from flexjoint_mj.twin.observer_kernels import (
+    N_OBSERVER_MEMORY,
+    observer_command,
+    observer_feedback,
+    start_observer,
+)
 from flexjoint_mj.twin.plant_kernels import _VLIM, N_STATE
 
 __all__ = ["simulate_runs", "kernel", "SIMULATE_RUNS_SIGNATURE", "write_adaptive_settings",
@@ -92,7 +98,8 @@ def _blank(b, first_state, first_voltage, rec_state, rec_voltage, rec_control, r
 # Layout of the kernel's small arrays (numba freezes module integers as constants).
 # counts: int64; the C_SENSORS ... C_SPEED_FILTER entries are 0 (off) or 1 (on)
 (C_DELAY, C_WORK_ROWS, C_WORK_COLS, C_STATE, C_PLANT_ROWS, C_PLANT_COLS, C_SENSORS,
- C_LINK_COUNTS, C_MOTOR_COUNTS, C_SPEED_FILTER, C_ADAPTIVE, N_COUNTS) = range(12)
+ C_LINK_COUNTS, C_MOTOR_COUNTS, C_SPEED_FILTER, C_ADAPTIVE, C_OBSERVER, C_OBSERVER_DELAY,
+ N_COUNTS) = range(14)
 # settings: float64; the plant's own settings (twin/advance.py) come first
 S_STEP = adv.S_STEP
 # (the sensors': link and motor count steps Δ, rad, and the speed filter's α)
@@ -104,7 +111,9 @@ S_STEP = adv.S_STEP
 # S_ADAPT_JOINT2, its nominal a, b, c, its gear ratio r and the prior variances of a, b, c)
 A_NOMINAL, A_RATIO, A_PRIOR, N_ADAPT_SETTINGS = 0, 3, 4, 7
 S_ADAPT_JOINT2 = S_ADAPT_JOINT1 + N_ADAPT_SETTINGS
-N_SETTINGS = S_ADAPT_JOINT2 + N_ADAPT_SETTINGS
+# (the observer's: the motors' limit its model knows, V)
+S_OBSERVER_LIMIT = S_ADAPT_JOINT2 + N_ADAPT_SETTINGS
+N_SETTINGS = S_OBSERVER_LIMIT + 1
 # The estimator's memory per joint (_estimate): last rotor angle, deflection and speed,
 # the filtered voltage and regressor (3), the estimate (3) and its covariance (3 x 3)
 (E_ANGLE, E_DEFLECTION, E_SPEED, E_VOLTAGE, E_REGRESSOR, E_THETA, E_COVARIANCE,
@@ -273,7 +282,8 @@ def _finish(out, b, mrse, cost, tv1, tv2, reversals1, reversals2, clipped, memor
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, plant, x0,
              q_ref, dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps,
-             record, out, flags, rec_state, rec_voltage, rec_control, rec_sensed):
+             observer, planned, feedback, record, out, flags, rec_state, rec_voltage,
+             rec_control, rec_sensed):
     steps = q_ref.shape[0] - 1
     delay_steps = counts[C_DELAY]
     period = settings[S_PERIOD]
@@ -327,6 +337,13 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
     row2 = controllers[b, 1]
     gain1, gain2 = gains[b, 0], gains[b, 1]
     integral1, integral2 = 0.0, 0.0  # the integral action's voltages, V
+    # The observer-based feedback (flexjoint_mj.observer, twin/observer_kernels.py).
+    observing = counts[C_OBSERVER] != 0
+    observer_delay = counts[C_OBSERVER_DELAY]
+    observer_memory = np.empty(N_OBSERVER_MEMORY)
+    start_observer(observer_memory)
+    deviations = np.zeros((steps + 1 if observing else 1, 2))
+    gains_row = feedback[b]
     for k in range(steps + 1):
         e1 = q_ref[k, 0] - memory[0]
         e2 = q_ref[k, 1] - memory[1]
@@ -392,16 +409,36 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
                                         line[seen, 0], line[seen, 4], before1, period)
             added2 = added2 + _estimate(estimator2, settings, S_ADAPT_JOINT2, sample,
                                         line[seen, 1], line[seen, 5], before2, period)
-        u1 = law(row1, error1, dq_ref[k, 0] - line[seen, 2],
-                 u_kind[k, 0], control_limit, period, mode, ints, floats, state1, work)
-        u2 = law(row2, error2, dq_ref[k, 1] - line[seen, 3],
-                 u_kind[k, 1], control_limit, period, mode, ints, floats, state2, work)
+        if observing:
+            # The law acts on the observed error from the planned state; the observer's
+            # feedback joins it within the controller's limit.
+            o1, o2, q1, q2, dq1, dq2 = observer_feedback(
+                observer, planned, gains_row, observer_memory, deviations, k, observer_delay,
+                period, line[seen, 0], line[seen, 1], line[seen, 4], line[seen, 5])
+            u1 = _saturate(law(row1, planned[k, 0] - q1, planned[k, 4] - dq1, u_kind[k, 0],
+                               control_limit, period, mode, ints, floats, state1, work) + o1,
+                           control_limit)
+            u2 = _saturate(law(row2, planned[k, 1] - q2, planned[k, 5] - dq2, u_kind[k, 1],
+                               control_limit, period, mode, ints, floats, state2, work) + o2,
+                           control_limit)
+        else:
+            u1 = law(row1, error1, dq_ref[k, 0] - line[seen, 2],
+                     u_kind[k, 0], control_limit, period, mode, ints, floats, state1, work)
+            u2 = law(row2, error2, dq_ref[k, 1] - line[seen, 3],
+                     u_kind[k, 1], control_limit, period, mode, ints, floats, state2, work)
         if gain1 != 0.0:
             u1, integral1 = _with_integral(u1, integral1, gain1, error1, added1, period,
                                            control_limit, plant_limit)
         if gain2 != 0.0:
             u2, integral2 = _with_integral(u2, integral2, gain2, error2, added2, period,
                                            control_limit, plant_limit)
+        if observing:
+            # What the controller commanded: its voltage, its feed-forward and its own
+            # correction (added minus the disturbance), not the disturbance.
+            observer_command(planned, observer_memory, deviations, k,
+                             settings[S_OBSERVER_LIMIT],
+                             u1 + planned[k, 10] + (added1 - added[k, 0]),
+                             u2 + planned[k, 11] + (added2 - added[k, 1]))
         # They join the controller's voltage before the plant's own limit.
         w1 = u1 + added1
         w2 = u2 + added2
@@ -460,7 +497,8 @@ SIMULATE_RUNS_SIGNATURE = types.void(
     _F3, _F2, _F2, _F2,  # controllers, gains, plant, x0
     _F2, _F2, _F2, _F2, _F2,  # q_ref, dq_ref, added, u_kind, noise
     _P3, _I1,  # handles, models
-    _I1, _F1, _F1, types.boolean,  # counts, settings, sum_caps, record
+    _I1, _F1, _F1,  # counts, settings, sum_caps
+    _F2, _F2, _F3, types.boolean,  # observer, planned, feedback, record
     _F2, _I2, _F3, _F3, _F3, _F3)  # out, flags, rec_state, rec_voltage, rec_control, rec_sensed
 """The kernel's one signature: the law and the plant's advance travel as typed function
 pointers, so one compiled and cached kernel serves every kind on every plant (numba
@@ -470,8 +508,9 @@ dispatcher type)."""
 
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
 def simulate_runs(law, advance, mode, ints, floats, controllers, gains, plant, x0, q_ref,
-                  dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps, record,
-                  out, flags, rec_state, rec_voltage, rec_control, rec_sensed):
+                  dq_ref, added, u_kind, noise, handles, models, counts, settings, sum_caps,
+                  observer, planned, feedback, record, out, flags, rec_state, rec_voltage,
+                  rec_control, rec_sensed):
     """Run the B closed loops, writing their figures, failure steps and (optionally) series.
 
     Parameters
@@ -521,6 +560,11 @@ def simulate_runs(law, advance, mode, ints, floats, controllers, gains, plant, x
     sum_caps : float64[B]
         Per run, a cap on the running cost sum ``sum sqrt(e1² + e2²) + weight · sum |Δu|``:
         once it is exceeded the run stops (``inf``: never).
+    observer, planned, feedback : float64[14, 20], float64[N + 1, 12], float64[B, 2, 16]
+        The observer-based feedback (:mod:`flexjoint_mj.twin.observer_kernels`), read
+        when ``counts[C_OBSERVER] = 1`` (its told delay in ``counts[C_OBSERVER_DELAY]``,
+        its voltage limit in ``settings[S_OBSERVER_LIMIT]``); one-row placeholders
+        otherwise.
     record : bool
         Whether to fill the ``rec_*`` arrays.
     out : float64[B, N_OUT]
@@ -543,8 +587,8 @@ def simulate_runs(law, advance, mode, ints, floats, controllers, gains, plant, x
     for b in prange(controllers.shape[0]):
         _run_one(b, numba.get_thread_id(), law, advance, mode, ints, floats, controllers,
                  gains, plant, x0, q_ref, dq_ref, added, u_kind, noise, handles, models, counts,
-                 settings, sum_caps, record, out, flags, rec_state, rec_voltage, rec_control,
-                 rec_sensed)
+                 settings, sum_caps, observer, planned, feedback, record, out, flags,
+                 rec_state, rec_voltage, rec_control, rec_sensed)
 
 
 _compiled = False

@@ -92,6 +92,13 @@ class Problem:
     noise_rad : ndarray, shape (N + 1, 4)
         The sensors' angle noise at each sample, one realisation for every run
         (:func:`flexjoint_mj.sensors.noise_samples`; zeros without noise), rad.
+    observer : ObserverDesign or None
+        The controllers' observer (:mod:`flexjoint_mj.observer`), None without one.
+    planned : ndarray, shape (N + 1, 12) or None
+        With an observer: per sample the planned state (10) and the controllers' own
+        feed-forward (2, V, without the disturbance).
+    feedback : ndarray, shape (B, 2, 16) or None
+        With an observer: each run's state (14) and integral (2) gains per joint.
     divergence_bound : float
         Euclidean norm of the state beyond which a run has diverged.
     variation_weight : float
@@ -127,6 +134,9 @@ class Problem:
     sensors: SensorSettings = IDEAL
     feedforward_model: PlantParams = PAPER_PLANT
     noise_rad: np.ndarray | None = None
+    observer: Any = None
+    planned: np.ndarray | None = None
+    feedback: np.ndarray | None = None
 
     @property
     def adaptive(self) -> bool:
@@ -237,6 +247,7 @@ def prepare(controllers: ControllerBatch, scenario: Scenario, *, disturbance=Non
                   disturbance_v=disturbance_v, feedforward_v=feedforward_v,
                   added_v=feedforward_v + disturbance_v, kind_input_v=kind_input_v,
                   noise_rad=noise_samples(sensors, steps + 1))
+    design = _observer_arrays(controllers, scenario, feedforward_model, feedforward_v, arrays)
     for name, array in arrays.items():
         array = np.ascontiguousarray(array, dtype=np.float64)
         array.setflags(write=False)
@@ -246,7 +257,20 @@ def prepare(controllers: ControllerBatch, scenario: Scenario, *, disturbance=Non
                    timestep_s=timestep_s, substeps=substeps, divergence_bound=bound,
                    variation_weight=weight, reversal_band_v=band, plant=plant,
                    rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
-                   feedforward_model=feedforward_model, **arrays)
+                   feedforward_model=feedforward_model, observer=design, **arrays)
+
+
+def _observer_arrays(controllers: ControllerBatch, scenario: Scenario, model: PlantParams,
+                     feedforward_v: np.ndarray, arrays: dict[str, np.ndarray]) -> Any:
+    """The batch's observer design (None without one); its arrays go into ``arrays``."""
+    feedback = controllers.feedback_rows(model, scenario.control_period_s)
+    if feedback is None:
+        return None
+    from flexjoint_mj.observer import observer_design, planned_states
+
+    planned = planned_states(controllers.feedforward, scenario, model)
+    arrays.update(planned=np.hstack([planned, feedforward_v]), feedback=feedback)
+    return observer_design(model, scenario.control_period_s, controllers.observer)
 
 
 def _plants(params, runs: int) -> tuple[PlantParams, ...]:

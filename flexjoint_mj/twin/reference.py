@@ -21,6 +21,7 @@ from flexjoint_mj.integral import has_integral, integral_step
 from flexjoint_mj.integration import IntegrationCounts, advance_period
 from flexjoint_mj.metrics import mrse as mean_root_squared_error
 from flexjoint_mj.metrics import sign_changes, total_variation
+from flexjoint_mj.observer import ObserverRun
 from flexjoint_mj.sensors import SensorReader
 from flexjoint_mj.signals import DelayLine
 from flexjoint_mj.twin.problem import Problem
@@ -29,13 +30,40 @@ __all__ = ["run_reference"]
 
 
 def _controller_voltage(problem: Problem, rows: np.ndarray, k: int, seen: np.ndarray,
-                        state: np.ndarray) -> np.ndarray:
+                        state: np.ndarray, observer: ObserverRun | None) -> np.ndarray:
     """Voltages ``(B, 2)`` of all controllers at step ``k`` from delayed states ``seen``."""
-    z1 = problem.q_ref[k] - seen[:, 0:2]  # eq. (32)
-    z2 = problem.dq_ref[k] - seen[:, 4:6]  # eq. (33)
-    return problem.law.numpy(rows, z1, z2, problem.kind_input_v[k],
-                             problem.controllers.voltage_limit,
-                             problem.scenario.control_period_s, state)
+    limit = problem.controllers.voltage_limit
+    if observer is None:
+        z1 = problem.q_ref[k] - seen[:, 0:2]  # eq. (32)
+        z2 = problem.dq_ref[k] - seen[:, 4:6]  # eq. (33)
+        return problem.law.numpy(rows, z1, z2, problem.kind_input_v[k], limit,
+                                 problem.scenario.control_period_s, state)
+    # The law acts on the observed error from the planned state; the observer's
+    # feedback joins it within the controllers' limit.
+    u_observer, observed = observer.feedback_voltage(k, seen[:, 0:4])
+    plan = observer.planned[k]
+    u = problem.law.numpy(rows, plan[0:2] - observed[:, 0:2], plan[4:6] - observed[:, 2:4],
+                          problem.kind_input_v[k], limit, problem.scenario.control_period_s,
+                          state)
+    return np.clip(u + u_observer, -limit, limit)
+
+
+def _correction(estimator: Estimator | None, sample: int, seen: np.ndarray,
+                voltage: np.ndarray) -> np.ndarray | float:
+    """The adaptive feed-forward's correction from the measurement of ``sample`` (0 without
+    one, or while the delay line still holds the initial measurement)."""
+    if estimator is None or sample < 0:
+        return 0.0
+    estimator.update(seen[:, 0:2], seen[:, 2:4],
+                     voltage[:, sample - 1] if sample >= 1 else np.zeros((seen.shape[0], 2)))
+    return estimator.correction_v()
+
+
+def _observer(problem: Problem) -> ObserverRun | None:
+    if problem.observer is None:
+        return None
+    return ObserverRun(problem.observer, problem.feedback, problem.planned[:, 0:10],
+                       problem.planned[:, 10:12], problem.feedforward_model.voltage_limit)
 
 
 def run_reference(problem: Problem) -> dict[str, np.ndarray]:
@@ -101,20 +129,20 @@ def run_reference(problem: Problem) -> dict[str, np.ndarray]:
     delay = problem.delay_steps
     estimator = (Estimator(problem.feedforward_model, period, runs) if problem.adaptive
                  else None)
+    observer = _observer(problem)
     with np.errstate(invalid="ignore", over="ignore"):
         for k in range(steps):
             seen = line.push(x if reader is None else reading)
-            u = _controller_voltage(problem, rows, k, seen, law_state)
+            u = _controller_voltage(problem, rows, k, seen, law_state, observer)
             added = problem.added_v[k]
-            if estimator is not None and k >= delay:
-                sample = k - delay
-                estimator.update(seen[:, 0:2], seen[:, 2:4],
-                                 voltage[:, sample - 1] if sample >= 1 else np.zeros((runs, 2)))
-                added = added + estimator.correction_v()
+            correction = _correction(estimator, k - delay, seen, voltage)
+            added = added + correction
             if integrating:
                 u, integral = integral_step(u, integral, gains, problem.q_ref[k] - seen[:, 0:2],
                                             added, period,
                                             problem.controllers.voltage_limit, plant_limit)
+            if observer is not None:
+                observer.commanded_voltage(k, u + observer.feedforward[k] + correction)
             wanted = u + added
             v = np.clip(wanted, -plant_limit, plant_limit)
             clipped += np.any(v != wanted, axis=-1) & (failed_at < 0)
