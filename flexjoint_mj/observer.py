@@ -65,6 +65,8 @@ __all__ = [
     "design_observer",
     "disturbance_feedback",
     "lqr_feedback",
+    "lqr_feedback_rows",
+    "solve_riccati_batch",
     "no_state_feedback",
     "planned_states",
     "ObserverRun",
@@ -93,13 +95,22 @@ class ObserverSettings:
     ----------
     link_noise_rad, rotor_noise_rad : float
         Standard deviation of the link and rotor encoder readings the design assumes, rad
-        (> 0). The defaults are the quantisation of the realistic sensors (a 17-bit link
-        encoder, 16384 counts per rotor turn: step/√12) with a margin of 2.
+        (> 0). The defaults are about one count of the realistic sensors (a 17-bit link
+        encoder, 4.8e-5 rad; 16384 counts per rotor turn, 3.8e-4 rad), three times their
+        quantisation's standard deviation (step/√12): a reading is trusted less than
+        white noise of that size would be, since quantisation error is correlated from
+        sample to sample when the arm moves slowly.
     voltage_disturbance_v : float
         Intensity of the random walk of each motor's voltage disturbance, V/√s (> 0):
         how fast the observer believes an unknown voltage can change.
     torque_disturbance_nm : float
         The same of each link's torque disturbance, N·m/√s (> 0).
+
+    The defaults' disturbance intensities (1 V/√s, 1 N·m/√s) were chosen with the
+    noise levels by a random search over all four on the tracking reference through
+    the realistic sensors, with LQR weights searched beside them (docs/observer.md):
+    they keep the voltages' total variation within 300 V per motor while the estimates
+    settle within about 0.1 s of a step.
     delay_s : float
         The measurement delay the controller is told, s (>= 0, a whole number of control
         periods): the estimate is carried forward over it.
@@ -107,10 +118,10 @@ class ObserverSettings:
         The link angles of the holding state the model is linearised at, rad.
     """
 
-    link_noise_rad: float = 3e-5
-    rotor_noise_rad: float = 2e-4
-    voltage_disturbance_v: float = 20.0
-    torque_disturbance_nm: float = 20.0
+    link_noise_rad: float = 4.5e-5
+    rotor_noise_rad: float = 3e-4
+    voltage_disturbance_v: float = 1.0
+    torque_disturbance_nm: float = 1.0
     delay_s: float = 0.0
     operating_point_rad: tuple[float, float] = (0.0, 0.0)
 
@@ -284,7 +295,16 @@ def linear_model(model: PlantParams = PAPER_PLANT, operating_point_rad=(0.0, 0.0
 
 def _discrete_error_model(model: PlantParams, period_s: float, operating_point_rad
                           ) -> tuple[np.ndarray, np.ndarray]:
-    """``A (14, 14)`` and ``B (14, 2)`` of one held period, disturbances as random walks."""
+    """``A (14, 14)`` and ``B (10, 2)`` of one held period, disturbances as random walks.
+
+    Kept for the last few models asked (a swarm designs thousands of gains on one model).
+    """
+    return _held_model(model, float(period_s), tuple(float(v) for v in operating_point_rad))
+
+
+@functools.lru_cache(maxsize=32)
+def _held_model(model: PlantParams, period_s: float, operating_point_rad: tuple[float, float]
+                ) -> tuple[np.ndarray, np.ndarray]:
     a, b, e = linear_model(model, operating_point_rad)
     inputs = np.hstack([b, b, e])  # the voltage, the voltage disturbance, the torque one
     block = np.zeros((16, 16))
@@ -294,7 +314,7 @@ def _discrete_error_model(model: PlantParams, period_s: float, operating_point_r
     transition = np.eye(N_ESTIMATE)
     transition[:10, :10] = held[:10, :10]
     transition[:10, 10:] = held[:10, 12:16]
-    return transition, held[:10, 10:12].copy()
+    return _frozen(transition), _frozen(held[:10, 10:12])
 
 
 def _output_matrix() -> np.ndarray:
@@ -379,6 +399,14 @@ def disturbance_feedback(model: PlantParams, operating_point_rad, state_gain: np
     -------
     ndarray (2, 4)
     """
+    shift, holding = _steady_maps(model, tuple(float(v) for v in operating_point_rad))
+    return -(holding + np.asarray(state_gain) @ shift)
+
+
+@functools.lru_cache(maxsize=32)
+def _steady_maps(model: PlantParams, operating_point_rad: tuple[float, float]
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``N_x (10, 4)`` and ``N_u (2, 4)`` of :func:`disturbance_feedback`."""
     a, b, e = linear_model(model, operating_point_rad)
     forcing = np.hstack([b, e])  # the disturbances' columns: voltage (2), link torque (2)
     # Unknowns: rotor angles (2, 3), currents (8, 9) and the voltage u (2); equations: the
@@ -388,8 +416,7 @@ def disturbance_feedback(model: PlantParams, operating_point_rad, state_gain: np
     solution = np.linalg.solve(unknown, -forcing[rows])  # (6, 4): per unit disturbance
     shift = np.zeros((10, 4))
     shift[[2, 3, 8, 9]] = solution[0:4]
-    holding = solution[4:6]
-    return -(holding + np.asarray(state_gain) @ shift)
+    return _frozen(shift), _frozen(solution[4:6])
 
 
 def lqr_feedback(model: PlantParams, period_s: float, weights: LQRWeights,
@@ -398,9 +425,9 @@ def lqr_feedback(model: PlantParams, period_s: float, weights: LQRWeights,
 
     The discrete error model (:func:`design_observer`'s, without the disturbances)
     with the integral ``ξ_{k+1} = ξ_k + T (q_plan - q)_k`` appended, and the cost of
-    :class:`LQRWeights`; ``K = (R + Bᵀ P B)⁻¹ Bᵀ P A`` with ``P`` from
-    ``scipy.linalg.solve_discrete_are``. The disturbance part is
-    :func:`disturbance_feedback` of the state gain.
+    :class:`LQRWeights`; ``K = (R + Bᵀ P B)⁻¹ Bᵀ P A`` with ``P`` the stabilising
+    solution of the discrete Riccati equation (:func:`lqr_feedback_rows`, which solves
+    many at once). The disturbance part is :func:`disturbance_feedback` of the state gain.
 
     Parameters
     ----------
@@ -417,6 +444,16 @@ def lqr_feedback(model: PlantParams, period_s: float, weights: LQRWeights,
     -------
     FeedbackGains
     """
+    w = weights
+    row = np.array([[w.angle[0], w.speed[0], w.integral[0], w.effort[0],
+                     w.angle[1], w.speed[1], w.integral[1], w.effort[1]]])
+    packed = lqr_feedback_rows(model, period_s, row, operating_point_rad)[0]
+    return FeedbackGains(_frozen(packed[:, :N_ESTIMATE]), _frozen(packed[:, N_ESTIMATE:]))
+
+
+def _lqr_system(model: PlantParams, period_s: float, operating_point_rad
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """``A (12, 12)``, ``B (12, 2)``: the held error model with the links' error integral."""
     period = float(period_s)
     transition, voltage = _discrete_error_model(model, period, operating_point_rad)
     a = np.zeros((12, 12))
@@ -425,17 +462,92 @@ def lqr_feedback(model: PlantParams, period_s: float, weights: LQRWeights,
     a[10, 0], a[11, 1] = -period, -period
     b = np.zeros((12, 2))
     b[:10] = voltage
-    diagonal = np.full(12, _ROTOR_WEIGHT)
-    diagonal[list(_LINK_ANGLES)] = weights.angle
-    diagonal[list(_LINK_SPEEDS)] = weights.speed
-    diagonal[10:12] = weights.integral
-    cost, effort = np.diag(diagonal), np.diag(weights.effort)
-    riccati = scipy.linalg.solve_discrete_are(a, b, cost, effort)
-    gain = np.linalg.solve(effort + b.T @ riccati @ b, b.T @ riccati @ a)
-    state = np.zeros((2, N_ESTIMATE))
-    state[:, :10] = gain[:, :10]
-    state[:, 10:] = disturbance_feedback(model, operating_point_rad, gain[:, :10])
-    return FeedbackGains(_frozen(state), _frozen(gain[:, 10:12]))
+    return a, b
+
+
+_DOUBLING_STEPS = 80
+"""At most this many doubling steps (each squares the closed loop's decay; 40 suffice for a
+slowest closed-loop pole of 1 - 1e-9 per period)."""
+
+
+def solve_riccati_batch(a: np.ndarray, b: np.ndarray, cost: np.ndarray, effort: np.ndarray
+                        ) -> np.ndarray:
+    """Return the stabilising solutions ``P (S, n, n)`` of S discrete Riccati equations.
+
+    ``P = Aᵀ P A - Aᵀ P B (R + Bᵀ P B)⁻¹ Bᵀ P A + Q`` for one ``A (n, n)``, ``B (n, m)`` and
+    S cost pairs ``Q (S, n, n)``, ``R (S, m, m)``, by the structure-preserving doubling
+    algorithm (Chu, Fan, Lin and Wang, "Structure-preserving algorithms for periodic
+    discrete-time algebraic Riccati equations", Int. J. Control 77, 2004): with
+    ``G = B R⁻¹ Bᵀ``, ``A_{k+1} = A_k (I + G_k H_k)⁻¹ A_k``, ``G_{k+1} = G_k + A_k (I + G_k
+    H_k)⁻¹ G_k A_kᵀ``, ``H_{k+1} = H_k + A_kᵀ H_k (I + G_k H_k)⁻¹ A_k``, and ``H_k → P``
+    quadratically when ``(A, B)`` is stabilisable and ``(A, Q)`` detectable. Batched in
+    numpy's stacked linear algebra, a swarm's 150 designs cost about what one call of
+    ``scipy.linalg.solve_discrete_are`` does; the tests check the two agree.
+
+    Raises
+    ------
+    ValueError
+        If the iteration has not converged (an unstabilisable system or a cost that is
+        not definite enough).
+    """
+    count, n = cost.shape[0], a.shape[0]
+    a_k = np.broadcast_to(a, (count, n, n)).copy()
+    g_k = b @ np.linalg.solve(effort, np.broadcast_to(b.T, (count,) + b.T.shape))
+    h_k = np.array(cost, dtype=float)
+    identity = np.eye(n)
+    for _ in range(_DOUBLING_STEPS):
+        inverse = np.linalg.inv(identity + g_k @ h_k)
+        a_inverse = a_k @ inverse
+        g_next = g_k + a_inverse @ g_k @ np.swapaxes(a_k, 1, 2)
+        h_next = h_k + np.swapaxes(a_k, 1, 2) @ h_k @ inverse @ a_k
+        a_k = a_inverse @ a_k
+        change = np.max(np.abs(h_next - h_k), axis=(1, 2)) / np.max(np.abs(h_next), axis=(1, 2))
+        g_k, h_k = g_next, h_next
+        if np.all(change <= 1e-14):
+            return 0.5 * (h_k + np.swapaxes(h_k, 1, 2))
+    raise ValueError("the LQR design did not converge: check that the weights are positive "
+                     "and finite")
+
+
+def lqr_feedback_rows(model: PlantParams, period_s: float, weights: np.ndarray,
+                      operating_point_rad=(0.0, 0.0)) -> np.ndarray:
+    """Return the LQR feedback of S weight rows, ``(S, 2, 16)`` (see :func:`lqr_feedback`).
+
+    Parameters
+    ----------
+    model : PlantParams
+        The controller's model.
+    period_s : float
+        Control period, s.
+    weights : ndarray (S, 8)
+        Per row ``[angle1, speed1, integral1, effort1, angle2, speed2, integral2,
+        effort2]`` (:class:`LQRWeights` joint by joint).
+    operating_point_rad : (float, float)
+        The linearisation's held link angles, rad.
+
+    Returns
+    -------
+    ndarray (S, 2, 16)
+        Per row and joint the state gains (14, the disturbances' cancellation included)
+        and the integral gains (2), as :func:`feedback_row` packs them.
+    """
+    rows = np.asarray(weights, dtype=float).reshape(-1, 2, 4)
+    count = rows.shape[0]
+    a, b = _lqr_system(model, period_s, operating_point_rad)
+    diagonal = np.full((count, 12), _ROTOR_WEIGHT)
+    diagonal[:, list(_LINK_ANGLES)] = rows[:, :, 0]
+    diagonal[:, list(_LINK_SPEEDS)] = rows[:, :, 1]
+    diagonal[:, 10:12] = rows[:, :, 2]
+    cost = diagonal[:, :, None] * np.eye(12)
+    effort = rows[:, :, 3][:, :, None] * np.eye(2)
+    riccati = solve_riccati_batch(a, b, cost, effort)
+    gain = np.linalg.solve(effort + b.T @ riccati @ b, b.T @ riccati @ a)  # (S, 2, 12)
+    shift, holding = _steady_maps(model, tuple(float(v) for v in operating_point_rad))
+    packed = np.zeros((count, 2, N_ESTIMATE + 2))
+    packed[:, :, :10] = gain[:, :, :10]
+    packed[:, :, 10:N_ESTIMATE] = -(holding + gain[:, :, :10] @ shift)
+    packed[:, :, N_ESTIMATE:] = gain[:, :, 10:12]
+    return packed
 
 
 def no_state_feedback(model: PlantParams, operating_point_rad=(0.0, 0.0)) -> FeedbackGains:

@@ -16,7 +16,7 @@ from flexjoint_mj.kinds import (
 )
 from flexjoint_mj.search_space import search_space
 
-BUILTIN = ("t1", "it2", "pd")
+BUILTIN = ("t1", "it2", "pd", "lqr")
 # Law agreement: the compiled law and the numpy law evaluate the same fuzzy inference
 # and PD arithmetic; the fuzzy paths differ in their order of summation (the numpy
 # path normalises firings in a batch), which costs a few ulps of the +-40 V output.

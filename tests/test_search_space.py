@@ -9,7 +9,7 @@ from hypothesis.extra import numpy as hnp
 from flexjoint_mj.fuzzy.search import FuzzySearchSpace
 from flexjoint_mj.search_space import Coordinate, ParameterBox, search_space
 
-KINDS = ("t1", "it2", "pd")
+KINDS = ("t1", "it2", "pd", "lqr")
 
 # Rounding of 10**x and log10 costs a few ulps per coordinate; 1e-12 relative
 # leaves three orders of magnitude above that and still fails on any real slip.

@@ -252,10 +252,12 @@ def _lqr_twin_law() -> TwinLaw:
 
 def _lqr_feedback(rows: np.ndarray, model: PlantParams, period_s: float,
                   observer: Any) -> np.ndarray:
-    from flexjoint_mj.observer import feedback_row
+    from flexjoint_mj.observer import lqr_feedback_rows
 
-    return np.stack([feedback_row(LQRController.from_vector(row, observer=observer)
-                                  .observer_feedback(model, period_s)) for row in rows])
+    weights = np.ones((rows.shape[0], 2, 4))  # the effort weights stay 1 /V²
+    weights[:, :, 0:3] = rows.reshape(-1, 2, 3)
+    return lqr_feedback_rows(model, period_s, weights.reshape(-1, 8),
+                             observer.operating_point_rad)
 
 
 def _describe_lqr(controller: LQRController) -> dict[str, Any]:
