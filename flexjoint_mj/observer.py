@@ -654,26 +654,33 @@ class ObserverRun:
             The observed link angles and speeds at ``t_k``: ``q̂1, q̂2, dq̂1, dq̂2``.
         """
         design = self.design
-        a, b = design.transition, design.input
         sample = max(k - design.delay_steps, 0)
         if sample > self.sample:
             estimate = self.filtered
             if sample > 0:  # from the last sample's (t_0's prior is the plan itself)
-                estimate = estimate @ a.T + self.deviations[sample - 1] @ b.T
+                estimate = self._propagated(estimate, self.deviations[sample - 1])
             innovation = angles - self.planned[sample, 0:4] - estimate[:, 0:4]
-            self.filtered = estimate + innovation @ design.gain.T
+            self.filtered = estimate + _ordered_product(design.gain, innovation)
             self.sample = sample
             self.integral = np.where(self.saturated[:, None], self.integral,
                                      self.integral + design.period_s * (
                                          self.planned[sample, 0:2] - angles[:, 0:2]))
         current = self.filtered
         for i in range(self.sample, k):  # carry it forward to t_k
-            current = current @ a.T + self.deviations[i] @ b.T
-        voltage = -(np.einsum("bji,bi->bj", self.state_gain, current)
-                    + np.einsum("bji,bi->bj", self.integral_gain, self.integral))
+            current = self._propagated(current, self.deviations[i])
+        integral = self.integral
+        voltage = -(_ordered_product(self.state_gain, current)
+                    + (integral[:, 0:1] * self.integral_gain[:, :, 0]
+                       + integral[:, 1:2] * self.integral_gain[:, :, 1]))
         plan = self.planned[k]
         observed = current[:, [0, 1, 4, 5]] + plan[[0, 1, 4, 5]]
         return voltage, observed
+
+    def _propagated(self, estimate: np.ndarray, deviation: np.ndarray) -> np.ndarray:
+        """``A z + B δu`` of every run."""
+        b = self.design.input
+        return (_ordered_product(self.design.transition, estimate)
+                + (deviation[:, 0:1] * b[:, 0] + deviation[:, 1:2] * b[:, 1]))
 
     def commanded_voltage(self, k: int, total: np.ndarray) -> None:
         """Keep the voltages ``(B, 2)`` the controllers commanded over period ``k``.
@@ -684,6 +691,20 @@ class ObserverRun:
         held = np.clip(total, -self.limit, self.limit)
         self.saturated = np.any(held != total, axis=-1)
         self.deviations[k] = held - self.feedforward[k]
+
+
+def _ordered_product(matrix: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+    """``matrix @ vector`` of every row of ``vectors`` ``(B, m)``, summed over ``m`` in order.
+
+    ``matrix`` is ``(n, m)``, or ``(B, n, m)``: one per row. The sum runs from the first
+    term to the last, as the compiled loop sums it, so that both loops give the same bits
+    (BLAS sums in blocks of its own choosing; with quantised encoders one last bit can
+    flip a count, and the loops then part by a count's worth of voltage).
+    """
+    total = np.zeros(vectors.shape[:1] + matrix.shape[-2:-1])
+    for j in range(matrix.shape[-1]):
+        total = total + vectors[:, j:j + 1] * matrix[..., j]
+    return total
 
 
 def feedback_row(gains: FeedbackGains) -> np.ndarray:

@@ -76,6 +76,7 @@ from flexjoint_mj.fuzzy.type_reduction import TYPE_REDUCERS
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.jsonutil import json_number
 from flexjoint_mj.objectives import DEPLOYABLE_VARIATION_WEIGHT, OBJECTIVES, ROBUST
+from flexjoint_mj.observer import ObserverSettings
 from flexjoint_mj.pso import PAPER_C1, PAPER_C2, PAPER_ITERATIONS, PAPER_PARTICLES
 from flexjoint_mj.sensors import IDEAL, SensorSettings
 
@@ -90,7 +91,7 @@ GAP_WARNING = 0.01
 _RESUME_KEYS = ("controller", "scenario", "duration_s", "start", "disturbance_v", "delay_s",
                 "particles", "seed", "c1", "c2", "type_reduction", "gravity_compensation",
                 "objective", "feedforward", "plants", "plant_error", "robust", "weights",
-                "plant", "rotor_mount", "integrator", "plant_params", "sensors")
+                "plant", "rotor_mount", "integrator", "plant_params", "sensors", "observer")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -156,6 +157,9 @@ class TuneSettings:
     integral_gain : tuple of float
         The tuned controller's integral gains, V/(rad·s), held fixed in the swarm
         (``--integral-gain``; ``(0, 0)``: none).
+    observer : dict or None
+        The tuned controller's observer settings (``--observer``), as its parameter
+        file writes them; None for none (the LQR kind's default then applies to it).
     """
 
     controller: str
@@ -187,6 +191,7 @@ class TuneSettings:
     plant_file: str | None = None
     sensors: SensorSettings = IDEAL
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    observer: dict | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Return the settings as a JSON-ready dict."""
@@ -251,6 +256,12 @@ def build_parser() -> OneLineParser:
     parser.add_argument("--integral-gain", metavar="K1,K2", default=None,
                         help="integral action on each joint's error, V/(rad·s), held "
                              "fixed while the swarm tunes the rest (default none)")
+    parser.add_argument("--observer", metavar="default|FILE.json", default=None,
+                        help="observer-based feedback of the tuned controller: the default "
+                             "settings or a JSON object of them (flexjoint_mj.observer); the "
+                             "law then acts on the observed error and the estimated "
+                             "disturbances are cancelled (default none; the lqr kind always "
+                             "has one)")
     parser.add_argument("--plant-error", metavar="FRACTION", type=float, default=0.2,
                         help="relative error of those draws, factors uniform in "
                              "[1 - F, 1 + F] on every constant but lengths and gear ratios "
@@ -354,8 +365,25 @@ def _settings(args) -> tuple[TuneSettings, Any]:
         plant_params=params.to_dict(),
         plant_file=None if args.plant_params is None else str(args.plant_params),
         sensors=sensors, integral_gain=integral_gain,
+        observer=_observer(args.observer),
     )
     return settings, loop, params
+
+
+def _observer(text: str | None) -> dict | None:
+    """``--observer default|FILE.json``: the observer's settings as a file writes them."""
+    if text is None:
+        return None
+    if text == "default":
+        return ObserverSettings().to_dict()
+    try:
+        data = json.loads(pathlib.Path(text).read_text())
+    except (OSError, ValueError) as error:
+        raise CommandError(f"--observer {text}: cannot read a JSON object ({error})") from None
+    try:
+        return ObserverSettings.from_dict(data, where=f"--observer {text}").to_dict()
+    except ValueError as error:
+        raise CommandError(str(error)) from None
 
 
 def _integral_gain(text: str | None) -> tuple[float, float]:
@@ -638,7 +666,9 @@ def _tune(args, settings: TuneSettings, loop, params, outputs, staged: dict,
                 callback=callback, metadata=_resume_metadata(settings), executor=executor,
                 plant=settings.plant, rotor_mount=settings.rotor_mount,
                 integrator=settings.integrator, sensors=settings.sensors,
-                integral_gain=settings.integral_gain)
+                integral_gain=settings.integral_gain,
+                observer=(None if settings.observer is None else
+                          ObserverSettings.from_dict(settings.observer)))
     except ClusterLost as error:
         close()
         again = "run the same command again (with a new --scheduler address, or none)"

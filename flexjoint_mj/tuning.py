@@ -27,7 +27,7 @@ from flexjoint_mj.cluster import row_chunks
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.jsonutil import json_number
-from flexjoint_mj.kinds.files import with_feedforward, with_integral
+from flexjoint_mj.kinds.files import with_feedforward, with_integral, with_observer
 from flexjoint_mj.kinds.registry import get_kind
 from flexjoint_mj.metrics import compute_metrics
 from flexjoint_mj.objectives import Objective, paper_objective
@@ -141,6 +141,8 @@ class SwarmSetup:
     integral_gain : (float, float)
         The controllers' integral gains, V/(rad·s), fixed, not searched
         (:mod:`flexjoint_mj.integral`; default none).
+    observer : ObserverSettings or None
+        The controllers' observer (:mod:`flexjoint_mj.observer`; default none).
     """
 
     kind: str
@@ -158,6 +160,7 @@ class SwarmSetup:
     integrator: str = "auto"
     sensors: SensorSettings = IDEAL
     integral_gain: tuple[float, float] = NO_INTEGRAL
+    observer: Any = None
 
 
 def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup) -> np.ndarray:
@@ -192,7 +195,7 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
     if caps is None:
         # Particle-major: run i·G + g is particle i on plant g.
         batch = ControllerBatch(setup.kind, np.repeat(vectors, group, axis=0),
-                                feedforward=setup.feedforward,
+                                feedforward=setup.feedforward, observer=setup.observer,
                                 integral_gain=setup.integral_gain, **setup.options)
         params = plants * count if group > 1 else plants[0]
         for s, case in enumerate(setup.scenarios):
@@ -205,7 +208,8 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
             if alive.size == 0:
                 return objective.cost(costs)
             batch = ControllerBatch(setup.kind, vectors[alive], feedforward=setup.feedforward,
-                                    integral_gain=setup.integral_gain, **setup.options)
+                                    integral_gain=setup.integral_gain, observer=setup.observer,
+                                    **setup.options)
             costs[alive, s, g] = _batch_costs(batch, case, params, run_caps[alive], setup)
     return objective.cost(costs)
 
@@ -243,7 +247,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                    threads: int | None = None, bounded: bool = False,
                    executor: Any = None, plant: str = "twin", rotor_mount: str = "base",
                    integrator: str = "auto", sensors: SensorSettings | None = None,
-                   integral_gain: Any = NO_INTEGRAL) -> Callable[[np.ndarray], np.ndarray]:
+                   integral_gain: Any = NO_INTEGRAL,
+                   observer: Any = None) -> Callable[[np.ndarray], np.ndarray]:
     """Return the swarm's cost: unit-box points ``(P, dims)`` to costs ``(P,)``, rad.
 
     Parameters are those of :func:`tune_controller` (``options`` are the options the
@@ -263,7 +268,7 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                        objective=objective, disturbance=disturbance, delay_s=delay_s,
                        threads=threads, plant=plant, rotor_mount=rotor_mount,
                        integrator=integrator, sensors=IDEAL if sensors is None else sensors,
-                       integral_gain=check_integral_gain(integral_gain))
+                       integral_gain=check_integral_gain(integral_gain), observer=observer)
     best: dict[str, np.ndarray | None] = {"costs": None}
     if executor is not None:
         # The workers use their own threads (one each on a local cluster).
@@ -301,7 +306,7 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                     metadata: Any = None, executor: Any = None, plant: str = "twin",
                     rotor_mount: str = "base", integrator: str = "auto",
                     sensors: SensorSettings | None = None,
-                    integral_gain: Any = NO_INTEGRAL) -> TuneResult:
+                    integral_gain: Any = NO_INTEGRAL, observer: Any = None) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin or MuJoCo; return the best one.
 
     Parameters
@@ -368,6 +373,9 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
     integral_gain : (float, float)
         Integral gains of the tuned controllers, V/(rad·s), held fixed while the swarm
         tunes the kind's vector (:mod:`flexjoint_mj.integral`); default none.
+    observer : ObserverSettings or None
+        The tuned controllers' observer-based feedback (:mod:`flexjoint_mj.observer`),
+        held fixed while the swarm tunes; default none (the LQR kind has one anyway).
 
     Returns
     -------
@@ -389,7 +397,7 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                           feedforward=feedforward, params=params, threads=threads,
                           bounded=bounded, executor=executor, plant=plant,
                           rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
-                          integral_gain=integral_gain)
+                          integral_gain=integral_gain, observer=observer)
     result = minimize(cost, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
                       checkpoint=checkpoint, metadata=metadata)
@@ -398,6 +406,8 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
     controller = with_feedforward(spec.from_vector(vector, **values), feedforward)
     if has_integral(integral_gain):
         controller = with_integral(controller, integral_gain)
+    if observer is not None:
+        controller = with_observer(controller, observer)
     for array in (point, vector):
         array.setflags(write=False)
     return TuneResult(kind=kind, point=point, vector=vector, controller=controller,

@@ -21,6 +21,7 @@ from flexjoint_mj import observer as ob
 from flexjoint_mj.dynamics import mass_matrix
 from flexjoint_mj.kinds.files import ParameterFileError, load_controller, save_controller
 from flexjoint_mj.lqr import LQRController
+from flexjoint_mj.metrics import mrse
 from flexjoint_mj.params import PAPER_PLANT
 from flexjoint_mj.plant import AnalyticPlant
 from flexjoint_mj.scenarios import (
@@ -214,7 +215,7 @@ def test_the_estimates_converge_to_an_injected_constant_disturbance(monkeypatch)
     monkeypatch.setattr(closed_loop, "observer_run", keep)
     controller = _lqr(observer=ob.ObserverSettings(operating_point_rad=POINT),
                       feedforward="flatness")
-    plant = AnalyticPlant(model, control_period=PERIOD_S, integrator="rk4")
+    plant = AnalyticPlant(model, control_period=PERIOD_S, integrator="auto")
     trajectory = closed_loop.run(plant, controller, hold,
                                  disturbance=_ConstantVoltage([2.0, -1.0]),
                                  feedforward_model=model)
@@ -242,19 +243,19 @@ def test_every_twin_loop_agrees_with_the_per_step_loop(delay_s, told):
     batch = ControllerBatch("lqr", vectors, feedforward="flatness+start", observer=settings)
     pulse = Disturbance(amplitude_v=1.0, period_s=1.0, delay_s=0.3)
     common = dict(disturbance=pulse, delay_s=delay_s, sensors=REALISTIC, record=True,
-                  integrator="rk4")
+                  integrator="auto")
     compiled = simulate_batch(batch, scenario, **common)
     numpy_twin = simulate_batch(batch, scenario, backend="numpy", **common)
     for index, vector in enumerate(vectors):
         controller = LQRController.from_vector(vector, observer=settings)
-        plant = AnalyticPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="rk4")
+        plant = AnalyticPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="auto")
         per_step = closed_loop.run(plant, controller, scenario, disturbance=pulse,
                                    delay_s=delay_s, sensors=REALISTIC,
                                    feedforward_model=PAPER_PLANT)
         # Rounding only: the matrix products sum in different orders (BLAS, numba).
         for other in (compiled, numpy_twin):
             np.testing.assert_allclose(other.voltage[index], per_step.voltage, atol=1e-9)
-            assert other.mrse[index] == pytest.approx(per_step.metrics()["mrse"], rel=1e-9)
+            assert other.mrse[index] == pytest.approx(mrse(per_step.error), rel=1e-9)
 
 
 @pytest.mark.slow
@@ -267,10 +268,10 @@ def test_a_fuzzy_kind_on_the_observer_agrees_across_loops():
                                      feedforward="flatness+start")
     batch = ControllerBatch.from_controllers([controller])
     assert batch.observer == ob.ObserverSettings()
-    common = dict(sensors=REALISTIC, record=True, integrator="rk4")
+    common = dict(sensors=REALISTIC, record=True, integrator="auto")
     compiled = simulate_batch(batch, scenario, **common)
     numpy_twin = simulate_batch(batch, scenario, backend="numpy", **common)
-    plant = AnalyticPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="rk4")
+    plant = AnalyticPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="auto")
     per_step = closed_loop.run(plant, controller, scenario, sensors=REALISTIC,
                                feedforward_model=PAPER_PLANT)
     for other in (compiled, numpy_twin):
@@ -285,8 +286,8 @@ def test_mujoco_per_step_and_the_mujoco_twin_agree_with_the_observer():
     controller = _lqr()
     batch = ControllerBatch.from_controllers([controller])
     twin = simulate_batch(batch, scenario, plant="mujoco", sensors=REALISTIC, record=True,
-                          integrator="rk4")
-    plant = MujocoPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="rk4")
+                          integrator="auto")
+    plant = MujocoPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="auto")
     per_step = closed_loop.run(plant, controller, scenario, sensors=REALISTIC,
                                feedforward_model=PAPER_PLANT)
     np.testing.assert_allclose(twin.voltage[0], per_step.voltage, atol=1e-9)

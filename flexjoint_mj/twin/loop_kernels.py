@@ -401,14 +401,17 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
         # Feed-forward plus disturbance (summed before the loop, as closed_loop.run sums
         # them), with the adaptive feed-forward's correction from the measurement seen.
         added1, added2 = added[k, 0], added[k, 1]
+        correction1, correction2 = 0.0, 0.0
         if adaptive and k >= delay_steps:
             sample = k - delay_steps
             before1 = received[slot, 0] if sample >= 1 else 0.0
             before2 = received[slot, 1] if sample >= 1 else 0.0
-            added1 = added1 + _estimate(estimator1, settings, S_ADAPT_JOINT1, sample,
-                                        line[seen, 0], line[seen, 4], before1, period)
-            added2 = added2 + _estimate(estimator2, settings, S_ADAPT_JOINT2, sample,
-                                        line[seen, 1], line[seen, 5], before2, period)
+            correction1 = _estimate(estimator1, settings, S_ADAPT_JOINT1, sample,
+                                    line[seen, 0], line[seen, 4], before1, period)
+            correction2 = _estimate(estimator2, settings, S_ADAPT_JOINT2, sample,
+                                    line[seen, 1], line[seen, 5], before2, period)
+            added1 = added1 + correction1
+            added2 = added2 + correction2
         if observing:
             # The law acts on the observed error from the planned state; the observer's
             # feedback joins it within the controller's limit.
@@ -434,11 +437,10 @@ def _run_one(b, thread, law, advance, mode, ints, floats, controllers, gains, pl
                                            control_limit, plant_limit)
         if observing:
             # What the controller commanded: its voltage, its feed-forward and its own
-            # correction (added minus the disturbance), not the disturbance.
+            # correction, not the disturbance.
             observer_command(planned, observer_memory, deviations, k,
-                             settings[S_OBSERVER_LIMIT],
-                             u1 + planned[k, 10] + (added1 - added[k, 0]),
-                             u2 + planned[k, 11] + (added2 - added[k, 1]))
+                             settings[S_OBSERVER_LIMIT], u1 + planned[k, 10] + correction1,
+                             u2 + planned[k, 11] + correction2)
         # They join the controller's voltage before the plant's own limit.
         w1 = u1 + added1
         w2 = u2 + added2
