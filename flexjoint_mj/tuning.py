@@ -27,7 +27,7 @@ from flexjoint_mj.cluster import row_chunks
 from flexjoint_mj.feedforward import check_feedforward
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.jsonutil import json_number
-from flexjoint_mj.kinds.files import with_feedforward, with_integral, with_model
+from flexjoint_mj.kinds.files import with_feedforward, with_integral, with_model, with_observer
 from flexjoint_mj.kinds.registry import get_kind
 from flexjoint_mj.metrics import compute_metrics
 from flexjoint_mj.objectives import Objective, paper_objective
@@ -144,6 +144,8 @@ class SwarmSetup:
     model : PlantParams
         The plant the controllers believe in (their feed-forward's, planned start's,
         ...; a PD's gravity compensation's), the same on every plant they run on.
+    observer : ObserverSettings or None
+        The controllers' observer (:mod:`flexjoint_mj.observer`; default none).
     """
 
     kind: str
@@ -162,6 +164,7 @@ class SwarmSetup:
     sensors: SensorSettings = IDEAL
     integral_gain: tuple[float, float] = NO_INTEGRAL
     model: PlantParams = PAPER_PLANT
+    observer: Any = None
 
 
 def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup) -> np.ndarray:
@@ -197,6 +200,7 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
         # Particle-major: run i·G + g is particle i on plant g.
         batch = ControllerBatch(setup.kind, np.repeat(vectors, group, axis=0),
                                 feedforward=setup.feedforward, model=setup.model,
+                                observer=setup.observer,
                                 integral_gain=setup.integral_gain, **setup.options)
         params = plants * count if group > 1 else plants[0]
         for s, case in enumerate(setup.scenarios):
@@ -210,6 +214,7 @@ def evaluate_rows(rows: tuple[np.ndarray, np.ndarray | None], setup: SwarmSetup)
                 return objective.cost(costs)
             batch = ControllerBatch(setup.kind, vectors[alive], feedforward=setup.feedforward,
                                     model=setup.model, integral_gain=setup.integral_gain,
+                                    observer=setup.observer,
                                     **setup.options)
             costs[alive, s, g] = _batch_costs(batch, case, params, run_caps[alive], setup)
     return objective.cost(costs)
@@ -248,7 +253,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                    executor: Any = None, plant: str = "twin", rotor_mount: str = "base",
                    integrator: str = "auto", sensors: SensorSettings | None = None,
                    integral_gain: Any = NO_INTEGRAL,
-                   model: PlantParams | None = None) -> Callable[[np.ndarray], np.ndarray]:
+                   model: PlantParams | None = None,
+                   observer: Any = None) -> Callable[[np.ndarray], np.ndarray]:
     """Return the swarm's cost: unit-box points ``(P, dims)`` to costs ``(P,)``, rad.
 
     Parameters are those of :func:`tune_controller` (``options`` are the options the
@@ -269,7 +275,8 @@ def make_objective(space: Any, scenario: Scenario | Sequence[Scenario], *,
                        objective=objective, disturbance=disturbance, delay_s=delay_s,
                        threads=threads, plant=plant, rotor_mount=rotor_mount,
                        integrator=integrator, sensors=IDEAL if sensors is None else sensors,
-                       integral_gain=check_integral_gain(integral_gain), model=model)
+                       integral_gain=check_integral_gain(integral_gain), model=model,
+                       observer=observer)
     best: dict[str, np.ndarray | None] = {"costs": None}
     if executor is not None:
         # The workers use their own threads (one each on a local cluster).
@@ -324,7 +331,7 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                     rotor_mount: str = "base", integrator: str = "auto",
                     sensors: SensorSettings | None = None,
                     integral_gain: Any = NO_INTEGRAL,
-                    model: PlantParams | None = None) -> TuneResult:
+                    model: PlantParams | None = None, observer: Any = None) -> TuneResult:
     """Tune a controller's whole vector by PSO on the twin or MuJoCo; return the best one.
 
     Parameters
@@ -396,6 +403,9 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
         adaptive prior; a PD's gravity compensation), on every plant the swarm runs
         them on; default ``params``, the plant tuned for. The tuned controller carries
         it (``tune --out`` writes it as ``"model"``).
+    observer : ObserverSettings or None
+        The tuned controllers' observer-based feedback (:mod:`flexjoint_mj.observer`),
+        held fixed while the swarm tunes; default none (the LQR kind has one anyway).
 
     Returns
     -------
@@ -420,7 +430,7 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                           feedforward=feedforward, params=params, threads=threads,
                           bounded=bounded, executor=executor, plant=plant,
                           rotor_mount=rotor_mount, integrator=integrator, sensors=sensors,
-                          integral_gain=integral_gain, model=model)
+                          integral_gain=integral_gain, model=model, observer=observer)
     result = minimize(cost, space.lower, space.upper, particles=particles,
                       iterations=iterations, c1=c1, c2=c2, seed=seed, callback=callback,
                       checkpoint=checkpoint, metadata=metadata)
@@ -430,6 +440,8 @@ def tune_controller(kind: str, scenario: Scenario | Sequence[Scenario], *,
                             model)
     if has_integral(integral_gain):
         controller = with_integral(controller, integral_gain)
+    if observer is not None:
+        controller = with_observer(controller, observer)
     for array in (point, vector):
         array.setflags(write=False)
     return TuneResult(kind=kind, point=point, vector=vector, controller=controller,

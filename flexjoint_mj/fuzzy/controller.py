@@ -207,6 +207,10 @@ class FuzzyController:
         The plant this controller believes in (keyword): the constants of its
         feed-forward, planned start and observer wherever it runs, never the simulated
         plant's (:func:`flexjoint_mj.kinds.files.controller_model`). Default the paper's.
+    observer : ObserverSettings or None
+        Observer-based feedback (:mod:`flexjoint_mj.observer`): the law acts on the
+        observed error from the planned state and the estimated disturbances are
+        cancelled; default None, none (the parameter file's ``"observer"``).
 
     Notes
     -----
@@ -220,6 +224,7 @@ class FuzzyController:
     feedforward: str = dataclasses.field(default="none", kw_only=True)
     integral_gain: tuple[float, float] = dataclasses.field(default=NO_INTEGRAL, kw_only=True)
     model: PlantParams = dataclasses.field(default=PAPER_PLANT, kw_only=True)
+    observer: Any = dataclasses.field(default=None, kw_only=True)
     _params: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _scales: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
     _method: int = dataclasses.field(init=False, repr=False, compare=False)

@@ -16,7 +16,11 @@ online, the ``"+adaptive"`` modes, :mod:`flexjoint_mj.adaptation`), ``"integral_
 :mod:`flexjoint_mj.integral`; absent, the default, is none), ``"model"`` (the plant the
 controller believes in, a plant-file object as ``--plant-params`` reads it: the constants
 of its feed-forward, planned start and observer wherever it runs; absent, the default, is
-the paper's plant), and ``"meta"``, the file's provenance (command, seed, version).
+the paper's plant), ``"observer"`` (an object of
+:class:`flexjoint_mj.observer.ObserverSettings` fields: the law acts on the observed error
+and the estimated disturbances are cancelled; absent, the default, is none, except for the
+LQR kind, whose feedback is the observer's), and ``"meta"``, the file's provenance
+(command, seed, version).
 
 A controller carries its model beside its parameters (a ``model`` field of its class,
 every kind's: :func:`with_model` sets it, :func:`controller_model` reads it); the loops
@@ -43,6 +47,7 @@ from flexjoint_mj.atomic import atomic_write_bytes
 from flexjoint_mj.feedforward import check_feedforward, is_adaptive, planned_voltages_mode
 from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain, has_integral
 from flexjoint_mj.kinds.registry import KindError, get_kind, is_broken, kind_names
+from flexjoint_mj.observer import ObserverSettings
 from flexjoint_mj.params import (
     PAPER_PLANT,
     PlantParams,
@@ -53,8 +58,8 @@ from flexjoint_mj.params import (
 
 __all__ = ["ParameterFileError", "controller_from_dict", "controller_to_dict",
            "load_controller", "save_controller", "file_data", "with_feedforward",
-           "feedforward_keys", "with_integral", "with_model", "controller_model", "FILE_KEYS",
-           "FEEDFORWARD_STARTS"]
+           "feedforward_keys", "with_integral", "with_model", "with_observer",
+           "controller_model", "FILE_KEYS", "FEEDFORWARD_STARTS"]
 
 
 class ParameterFileError(ValueError):
@@ -107,9 +112,12 @@ def controller_from_dict(data: Any) -> Any:
         gains = (check_integral_gain(data["integral_gain"]) if "integral_gain" in data
                  else NO_INTEGRAL)
         model = _file_model(data)
+        observer = (ObserverSettings.from_dict(data["observer"]) if "observer" in data
+                    else None)
         controller = kind.from_dict(body)
         controller = with_feedforward(controller, mode) if mode != "none" else controller
         controller = with_model(controller, model) if model != PAPER_PLANT else controller
+        controller = with_observer(controller, observer) if observer is not None else controller
         return with_integral(controller, gains) if has_integral(gains) else controller
     except ParameterFileError:
         raise
@@ -118,7 +126,7 @@ def controller_from_dict(data: Any) -> Any:
 
 
 FILE_KEYS = ("meta", "feedforward", "feedforward_start", "feedforward_adaptive",
-             "integral_gain", "model")
+             "integral_gain", "model", "observer")
 """The top-level keys every kind's file may carry, which no kind's parser sees."""
 
 FEEDFORWARD_STARTS = ("reference", "planned")
@@ -287,6 +295,34 @@ def with_integral(controller: Any, gains: Any) -> Any:
     return _replaced(controller, "integral_gain", check_integral_gain(gains))
 
 
+def with_observer(controller: Any, settings: Any) -> Any:
+    """Return ``controller`` with its observer-based feedback set to ``settings``.
+
+    Parameters
+    ----------
+    controller : controller
+        A controller whose class is a dataclass with an ``observer`` field (every
+        built-in kind's and :func:`~flexjoint_mj.kinds.joint_law_kind`'s).
+    settings : ObserverSettings or None
+        The observer (:mod:`flexjoint_mj.observer`); None for none.
+
+    Raises
+    ------
+    ValueError
+        On settings that are not ObserverSettings, or a controller without the field.
+    """
+    if settings is not None and not isinstance(settings, ObserverSettings):
+        raise ValueError(f"observer is a {type(settings).__name__}: give ObserverSettings")
+    if getattr(controller, "observer", None) == settings:
+        return controller
+    fields = ({f.name for f in dataclasses.fields(controller)}
+              if dataclasses.is_dataclass(controller) else set())
+    if "observer" not in fields:
+        raise ValueError(f"{type(controller).__name__} controllers carry no observer setting: "
+                         "give the kind's controller class an 'observer' field")
+    return dataclasses.replace(controller, observer=settings)
+
+
 def controller_to_dict(controller: Any) -> dict[str, Any]:
     """Return a controller's parameter-file form, its feed-forward, integral and model included.
 
@@ -308,6 +344,9 @@ def controller_to_dict(controller: Any) -> dict[str, Any]:
     model = controller_model(controller)
     if model != PAPER_PLANT:
         data["model"] = plant_file_data(model)
+    observer = getattr(controller, "observer", None)
+    if observer is not None:
+        data["observer"] = observer.to_dict()
     return data
 
 

@@ -266,6 +266,10 @@ class JointLawController:
         The plant the controller believes in: the constants of its feed-forward, planned
         start and observer wherever it runs (:func:`flexjoint_mj.kinds.files.controller_model`);
         default the paper's; the parameter file carries it.
+    observer : ObserverSettings or None
+        Observer-based feedback (:mod:`flexjoint_mj.observer`): the law acts on the
+        observed error from the planned state and the estimated disturbances are
+        cancelled; default None, none (the parameter file's ``"observer"``).
 
     Raises
     ------
@@ -280,6 +284,7 @@ class JointLawController:
     feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
     model: PlantParams = PAPER_PLANT
+    observer: Any = None
     _law: Any = dataclasses.field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
@@ -317,6 +322,7 @@ class JointLawController:
         return (self.kind == other.kind and self.voltage_limit == other.voltage_limit
                 and self.feedforward == other.feedforward
                 and self.integral_gain == other.integral_gain and self.model == other.model
+                and self.observer == other.observer
                 and np.array_equal(self.values, other.values))
 
     __hash__ = None  # type: ignore[assignment]  # equal controllers hold equal arrays, which do not hash
@@ -324,7 +330,8 @@ class JointLawController:
     def __reduce__(self):
         # By the kind's name: a pickled controller is rebuilt from the registry.
         return (JointLawController, (self.kind, self.values, self.voltage_limit,
-                                     self.feedforward, self.integral_gain, self.model))
+                                     self.feedforward, self.integral_gain, self.model,
+                                     self.observer))
 
     @property
     def parameter_names(self) -> tuple[str, ...]:

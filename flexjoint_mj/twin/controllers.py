@@ -48,6 +48,10 @@ class ControllerBatch:
         adaptive prior's; :func:`flexjoint_mj.kinds.files.controller_model`); default the
         paper's. A kind with an option named ``model`` (the PD's gravity compensation)
         gets this one in it: the two are one setting.
+    observer : ObserverSettings, optional
+        The observer-based feedback the controllers run with (:mod:`flexjoint_mj.observer`),
+        shared by the batch; None (the default) for none, except for a kind whose feedback
+        is the observer's (the LQR kind), which then gets the default settings.
     **options
         The kind's options (``type_reduction="exact"`` for IT2,
         ``gravity_compensation=True`` for PD, ...); the kind's defaults otherwise.
@@ -61,12 +65,12 @@ class ControllerBatch:
     """
 
     __slots__ = ("kind", "vectors", "voltage_limit", "feedforward", "integral_gains",
-                 "model", "options", "spec", "_law")
+                 "model", "observer", "options", "spec", "_law")
 
     def __init__(self, kind: str, vectors: Any, *,
                  voltage_limit: float = PAPER_PLANT.voltage_limit, feedforward: str = "none",
                  integral_gain: Any = None, model: PlantParams | None = None,
-                 **options: Any) -> None:
+                 observer: Any = None, **options: Any) -> None:
         try:
             spec = get_kind(kind)
         except KindError as error:
@@ -96,9 +100,11 @@ class ControllerBatch:
         array.setflags(write=False)
         feedforward = check_feedforward(feedforward)
         gains = _integral_gains(integral_gain, array.shape[:-1])
+        observer = _observer(observer, spec)
         for name, value in (("kind", spec.name), ("vectors", array), ("voltage_limit", limit),
                             ("feedforward", feedforward), ("integral_gains", gains),
-                            ("model", model), ("options", values), ("spec", spec), ("_law", None)):
+                            ("model", model), ("observer", observer), ("options", values),
+                            ("spec", spec), ("_law", None)):
             object.__setattr__(self, name, value)
 
     def __setattr__(self, name: str, value: Any) -> None:
@@ -115,7 +121,7 @@ class ControllerBatch:
         # Rebuilt through the constructor (validation included) when pickled, e.g. to
         # send a batch to another process.
         return (_rebuild, (self.kind, self.vectors, self.voltage_limit, self.feedforward,
-                           dict(self.options), self.integral_gains, self.model))
+                           dict(self.options), self.integral_gains, self.model, self.observer))
 
     def __repr__(self) -> str:
         return f"ControllerBatch({self.kind!r}, shape={self.shape}, options={dict(self.options)})"
@@ -151,6 +157,28 @@ class ControllerBatch:
     def integral_rows(self) -> np.ndarray:
         """Return the integral gains as a C-contiguous ``(B, 2)`` matrix, V/(rad·s)."""
         return np.ascontiguousarray(self.integral_gains.reshape(self.size, 2))
+
+    def feedback_rows(self, model: PlantParams, period_s: float) -> np.ndarray | None:
+        """Return each controller's observer-based feedback, ``(B, 2, 16)``, or None.
+
+        Per joint the state gains (14, :class:`flexjoint_mj.observer.FeedbackGains`) and
+        the integral gains (2), from the controllers' own ``model``; None for a batch
+        without an observer.
+        """
+        if self.observer is None:
+            return None
+        from flexjoint_mj.observer import N_ESTIMATE, feedback_row, no_state_feedback
+
+        if self.spec.observer_feedback is not None:
+            rows = np.asarray(self.spec.observer_feedback(self.rows(), model, period_s,
+                                                          self.observer), dtype=float)
+            if rows.shape != (self.size, 2, N_ESTIMATE + 2) or not np.all(np.isfinite(rows)):
+                raise ValueError(f"controller kind {self.kind!r}: observer_feedback gave shape "
+                                 f"{rows.shape}, expected {(self.size, 2, N_ESTIMATE + 2)} "
+                                 "finite values")
+            return np.ascontiguousarray(rows)
+        row = feedback_row(no_state_feedback(model, self.observer.operating_point_rad))
+        return np.ascontiguousarray(np.broadcast_to(row, (self.size, 2, N_ESTIMATE + 2)))
 
     def law(self):
         """Return the kind's :class:`~flexjoint_mj.kinds.TwinLaw` for this batch's options."""
@@ -193,18 +221,20 @@ class ControllerBatch:
 
         def shared(controller):
             return (controller.options(), controller.voltage_limit,
-                    getattr(controller, "feedforward", "none"), controller_model(controller))
+                    getattr(controller, "feedforward", "none"), controller_model(controller),
+                    getattr(controller, "observer", None))
 
-        options, limit, feedforward, model = shared(first)
-        if any(shared(c) != (options, limit, feedforward, model) for c in controllers[1:]):
+        options, limit, feedforward, model, observer = shared(first)
+        if any(shared(c) != (options, limit, feedforward, model, observer)
+               for c in controllers[1:]):
             raise ValueError("the controllers of one batch must share their options (type "
                              "reducer, gravity compensation, ...), voltage limit, "
-                             "feed-forward and model")
+                             "feed-forward, model and observer")
         vectors = np.stack([np.asarray(c.to_vector(), dtype=float) for c in controllers])
         gains = np.array([getattr(c, "integral_gain", NO_INTEGRAL) for c in controllers],
                          dtype=float)
         merged = {**options, "voltage_limit": limit, "feedforward": feedforward,
-                  "integral_gain": gains, "model": model, **settings}
+                  "integral_gain": gains, "model": model, "observer": observer, **settings}
         return cls(kinds.pop(), vectors, **merged)
 
 
@@ -227,11 +257,26 @@ def _integral_gains(value: Any, shape: tuple[int, ...]) -> np.ndarray:
     return gains
 
 
+def _observer(value: Any, spec: Any) -> Any:
+    """The batch's observer settings: None, or ObserverSettings (a kind that needs one gets
+    the defaults)."""
+    if value is None and spec.observer_feedback is None:
+        return None
+    from flexjoint_mj.observer import ObserverSettings
+
+    if value is None:
+        return ObserverSettings()
+    if not isinstance(value, ObserverSettings):
+        raise ValueError(f"observer is a {type(value).__name__}: give "
+                         "flexjoint_mj.observer.ObserverSettings or None")
+    return value
+
+
 def _rebuild(kind: str, vectors: np.ndarray, voltage_limit: float, feedforward: str,
              options: dict[str, Any], integral_gains: np.ndarray | None = None,
-             model: PlantParams | None = None) -> ControllerBatch:
+             model: PlantParams | None = None, observer: Any = None) -> ControllerBatch:
     options = dict(options)
     own = options.pop("model", None)  # a kind's model option is the batch's model
     return ControllerBatch(kind, vectors, voltage_limit=voltage_limit, feedforward=feedforward,
                            integral_gain=integral_gains, model=own if model is None else model,
-                           **options)
+                           observer=observer, **options)
