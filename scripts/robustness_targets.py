@@ -142,6 +142,7 @@ def _draws(controller, scenario, draws: int) -> dict:
     mrse = np.array([r["mrse"] for r in rows])
     return {"median_mrse": float(np.median(mrse)), "worst_mrse": float(np.max(mrse)),
             "worst_max_error": float(max(r["max_error"] for r in rows)),
+            "worst_max_error_after_0.5s": float(max(r["max_error_after_0.5s"] for r in rows)),
             "saturated_after_0.5s": int(sum(r["saturated_after_0.5s"] > 0 for r in rows)),
             "failed": int(sum(r["failed"] for r in rows))}
 
