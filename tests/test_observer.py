@@ -336,3 +336,25 @@ def test_a_batch_refuses_lqr_weights_that_are_not_positive():
 def test_a_told_delay_that_is_not_whole_periods_is_refused():
     with pytest.raises(ValueError, match="whole number"):
         ob.design_observer(PAPER_PLANT, PERIOD_S, ob.ObserverSettings(delay_s=1.5e-3))
+
+
+@pytest.mark.slow
+def test_the_shipped_lqr_tracks_and_rejects_the_papers_pulses_on_mujoco():
+    from flexjoint_mj.controllers import shipped_controller
+
+    controller = shipped_controller("lqr", "tracking")
+    assert controller.observer is not None and controller.feedforward == "flatness+start"
+    batch = ControllerBatch.from_controllers([controller])
+    scenario = get_scenario("tracking")
+    figures = {}
+    for amplitude in (0.0, 4.0):
+        result = simulate_batch(batch, scenario, plant="mujoco", sensors=REALISTIC,
+                                disturbance=Disturbance(amplitude) if amplitude else None,
+                                feedforward_model=PAPER_PLANT)
+        figures[amplitude] = (float(result.mrse[0]), result.total_variation[0])
+    # The deployable targets on MuJoCo through the realistic encoders: nominal MRSE at
+    # most 1.3e-3 rad and 300 V of total variation per motor; the paper's 4 V pulse
+    # train at most 2.5e-3 rad and 400 V (the shipped fuzzy controllers reach 3.6e-2 to
+    # 0.11 rad there).
+    assert figures[0.0][0] <= 1.3e-3 and np.all(figures[0.0][1] <= 300.0)
+    assert figures[4.0][0] <= 2.5e-3 and np.all(figures[4.0][1] <= 400.0)

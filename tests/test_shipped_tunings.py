@@ -21,8 +21,12 @@ from flexjoint_mj.scenarios import get_scenario
 from flexjoint_mj.tuning import objective_terms
 
 KINDS = ("t1", "it2", "pd")
-SHIPPED = sorted(path.relative_to(TUNED_DIR / "deployable")
-                 for path in (TUNED_DIR / "deployable").rglob("*.json"))
+TUNED = sorted(path.relative_to(TUNED_DIR / "deployable")
+               for path in (TUNED_DIR / "deployable").rglob("*.json"))
+# The files scripts/ship_tunings.py made (best of several seeds at the paper's swarm); the
+# others are one tune run each, whose file is what tune wrote (docs/observer.md).
+SHIPPED = [path for path in TUNED
+           if "shipped" in json.loads((TUNED_DIR / "deployable" / path).read_text())["meta"]]
 # The swarm runs IT2 with the exact reducer in place of KM (the kind's fast options):
 # the same numbers to rounding, which a 10 s closed loop may grow to about 1e-12.
 ROUNDING = 1e-9
@@ -75,6 +79,32 @@ def test_a_shipped_file_is_the_best_of_its_seeds_at_the_papers_swarm(path):
     assert (objective if isinstance(objective, str) else objective["name"]) == "deployable"
     cost = meta.get("best_cost_twin", meta.get("best_cost"))
     assert cost == costs[meta["seed"]]  # the file's own swarm cost, its seed's entry
+
+
+def _objective(settings: dict):
+    draws = settings.get("plants", 0) or 0
+    weight = settings.get("variation_weight")  # absent: files from before the flag
+    return deployable_objective(draws=draws, plant_error=settings.get("plant_error", 0.2),
+                                variation_weight=(DEPLOYABLE_VARIATION_WEIGHT if weight is None
+                                                  else weight))
+
+
+@pytest.mark.parametrize("path", sorted(set(TUNED) - set(SHIPPED)),
+                         ids=[str(p) for p in sorted(set(TUNED) - set(SHIPPED))])
+def test_a_file_tuned_once_has_the_cost_its_controller_gives(path):
+    from flexjoint_mj.sensors import SensorSettings
+
+    scenario_name, kind = path.parent.name, path.stem
+    meta = _file(path)["meta"]
+    settings = meta["settings"]
+    assert meta["produced_by"] == "python -m flexjoint_mj.tune"
+    sensors = (SensorSettings.from_dict(settings["sensors"]) if "sensors" in settings
+               else None)
+    terms = objective_terms(shipped_controller(kind, scenario_name), get_scenario(scenario_name),
+                            objective=_objective(settings), sensors=sensors)
+    assert terms["cost"] == pytest.approx(meta["best_cost_twin"], rel=ROUNDING)
+    nominal = terms["scenarios"][scenario_name]["plants"]["nominal"]["mrse"]
+    assert nominal == pytest.approx(meta["mrse_twin"], rel=ROUNDING)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[str(p) for p in SHIPPED])
