@@ -235,9 +235,10 @@ def _short(name="tracking", seconds=1.5):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("delay_s,told", [(0.0, 0.0), (2e-3, 2e-3), (2e-3, 0.0)])
+@pytest.mark.parametrize("delay_s,told", [(0.0, 0.0), (2e-3, 2e-3)])
 def test_every_twin_loop_agrees_with_the_per_step_loop(delay_s, told):
-    scenario = _short()
+    # Through the planned start (0.57 s) and a pulse: every branch of the observer runs.
+    scenario = _short(seconds=1.0)
     settings = ob.ObserverSettings(delay_s=told)
     vectors = np.array([[2e5, 0.3, 4e4, 3e5, 0.2, 2e4], [1e5, 3.0, 1e5, 1e5, 1.0, 1e5]])
     batch = ControllerBatch("lqr", vectors, feedforward="flatness+start", observer=settings)

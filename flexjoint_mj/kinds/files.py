@@ -313,14 +313,7 @@ def with_observer(controller: Any, settings: Any) -> Any:
     """
     if settings is not None and not isinstance(settings, ObserverSettings):
         raise ValueError(f"observer is a {type(settings).__name__}: give ObserverSettings")
-    if getattr(controller, "observer", None) == settings:
-        return controller
-    fields = ({f.name for f in dataclasses.fields(controller)}
-              if dataclasses.is_dataclass(controller) else set())
-    if "observer" not in fields:
-        raise ValueError(f"{type(controller).__name__} controllers carry no observer setting: "
-                         "give the kind's controller class an 'observer' field")
-    return dataclasses.replace(controller, observer=settings)
+    return _replaced(controller, "observer", settings)
 
 
 def controller_to_dict(controller: Any) -> dict[str, Any]:
