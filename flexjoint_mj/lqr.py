@@ -4,8 +4,9 @@
 loop's observer-based feedback (:mod:`flexjoint_mj.observer`): the controller holds the
 LQR cost's weights and the observer's settings, and gives the loop the gains of its
 own model (:meth:`LQRController.observer_feedback`, the discrete Riccati solution of
-:func:`flexjoint_mj.observer.lqr_feedback`); its per-joint law adds nothing. It plays the
-flatness feed-forward with a planned start by default, as the shipped controllers do.
+:func:`flexjoint_mj.observer.lqr_feedback`); its per-joint law adds nothing. Its
+feed-forward is set as every kind's is (none unless the file or the caller says; the
+shipped tunings play the flatness feed-forward with a planned start).
 
 Its vector is, per joint, the cost's weights on the link-angle error (V²/rad²), its speed
 (V²·s²/rad²) and its integral (V²/(rad·s)²), against a weight of 1 /V² on the feedback
@@ -37,13 +38,10 @@ from flexjoint_mj.integral import NO_INTEGRAL, check_integral_gain
 from flexjoint_mj.observer import FeedbackGains, LQRWeights, ObserverSettings, lqr_feedback
 from flexjoint_mj.params import PAPER_PLANT, PlantParams
 
-__all__ = ["LQRController", "LQR_WEIGHT_NAMES", "LQR_DEFAULT_FEEDFORWARD", "check_lqr_vectors"]
+__all__ = ["LQRController", "LQR_WEIGHT_NAMES", "check_lqr_vectors"]
 
 LQR_WEIGHT_NAMES = ("angle", "speed", "integral")
 """The names of one joint's weights in the vector and the file."""
-
-LQR_DEFAULT_FEEDFORWARD = "flatness+start"
-"""The feed-forward an LQR controller plays unless told otherwise."""
 
 _ZERO = np.zeros(2)
 _ZERO.setflags(write=False)
@@ -68,7 +66,7 @@ class LQRController:
     voltage_limit : float
         Output saturation, V (section 7: ±40 V).
     feedforward : str
-        The reference feed-forward (default ``"flatness+start"``).
+        The reference feed-forward (default ``"none"``, as every kind's).
     integral_gain : (float, float)
         The loop's own integral action after the law (none by default; this kind's
         integral is the LQR's).
@@ -81,7 +79,7 @@ class LQRController:
     weights: LQRWeights
     observer: ObserverSettings = ObserverSettings()
     voltage_limit: float = PAPER_PLANT.voltage_limit
-    feedforward: str = LQR_DEFAULT_FEEDFORWARD
+    feedforward: str = "none"
     integral_gain: tuple[float, float] = NO_INTEGRAL
     model: PlantParams = PAPER_PLANT
 

@@ -24,7 +24,7 @@ LAW_ATOL_V = 1e-11
 
 
 def test_builtin_kinds_are_registered_first():
-    assert kind_names()[:3] == BUILTIN
+    assert kind_names()[:len(BUILTIN)] == BUILTIN
     for name in BUILTIN:
         kind = get_kind(name)
         assert kind.name == name

@@ -41,7 +41,7 @@ POINT = (0.3, -0.2)
 
 
 def _lqr(**changes) -> LQRController:
-    return dataclasses.replace(LQRController(WEIGHTS), **changes)
+    return dataclasses.replace(LQRController(WEIGHTS, feedforward="flatness+start"), **changes)
 
 
 def test_the_linear_model_has_the_closed_forms_of_the_linear_terms():
@@ -248,7 +248,8 @@ def test_every_twin_loop_agrees_with_the_per_step_loop(delay_s, told):
     compiled = simulate_batch(batch, scenario, **common)
     numpy_twin = simulate_batch(batch, scenario, backend="numpy", **common)
     for index, vector in enumerate(vectors):
-        controller = LQRController.from_vector(vector, observer=settings)
+        controller = LQRController.from_vector(vector, observer=settings,
+                                               feedforward="flatness+start")
         plant = AnalyticPlant(PAPER_PLANT, control_period=PERIOD_S, integrator="auto")
         per_step = closed_loop.run(plant, controller, scenario, disturbance=pulse,
                                    delay_s=delay_s, sensors=REALISTIC,

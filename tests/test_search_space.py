@@ -70,7 +70,7 @@ def test_every_point_decodes_to_a_valid_controller(kind, data):
     v = space.decode(z)
     assert v.shape == z.shape
     assert np.all(np.isfinite(v))
-    if kind == "pd":
+    if kind in ("pd", "lqr"):  # gains and weights: positive, on log scales
         assert np.all(v > 0.0)
         return
     step = 2 if kind == "t1" else 3
