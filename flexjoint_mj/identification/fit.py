@@ -71,6 +71,15 @@ class OutputError:
     replay and bias the constants, so the first state is estimated within its counts
     too.
 
+    The currents, when every run recorded them, are compared only if an armature
+    constant is fitted (:attr:`Terms.electrical
+    <flexjoint_mj.identification.parameters.Terms.electrical>`): a replay's currents
+    follow the model only to milliamperes and jump where a candidate changes the
+    integrator's steps (:data:`~flexjoint_mj.identification.measurement.REPLAY_CURRENT_A`),
+    which makes the cost rough at the scale of the mechanical constants' intervals, while
+    the angles alone determine those (docs/identification.md). A recorded current still
+    gives the first state.
+
     Parameters
     ----------
     runs : sequence of RunData
@@ -98,7 +107,8 @@ class OutputError:
         self.plant = plant
         self.rotor_mount = rotor_mount
         self.threads = threads
-        self.with_current = all(run.current is not None for run in self.runs)
+        self.recorded_current = all(run.current is not None for run in self.runs)
+        self.with_current = self.recorded_current and terms.electrical
         self.floors = np.array(measurement.floors(self.with_current))
         self.sigma = np.tile(self.floors, (len(self.runs), 1))
         # One encoder step of each angle channel (the floor of a quantised channel is
@@ -107,7 +117,7 @@ class OutputError:
         self.rollouts = 0
         self._setups = []
         for run in self.runs:
-            current0 = run.current[0] if self.with_current else None
+            current0 = run.current[0] if self.recorded_current else None
             scenario = recorded_scenario(run.name, run.duration_s, run.period_s,
                                          run.q_measured[0], run.qm_measured[0], current0)
             self._setups.append((scenario, RecordedVoltage(run.time_s - run.time_s[0],
@@ -150,7 +160,7 @@ class OutputError:
     def _first_states(self, index: int, plants, z_batch: np.ndarray) -> np.ndarray:
         run = self.runs[index]
         offset = self.terms.size + self.NUISANCE * index
-        current0 = run.current[0] if self.with_current else None
+        current0 = run.current[0] if self.recorded_current else None
         out = []
         for plant, z in zip(plants, z_batch, strict=True):
             shift = z[offset:offset + self.NUISANCE] * self.steps
@@ -623,7 +633,9 @@ class NotIdentifiable(ValueError):
             if weak["determined"]:
                 hint = f"; they determine {weak['determined']}"
                 break
-        missing = "" if problem.with_current else " (no current channel)"
+        missing = ("" if problem.with_current else " (no current channel)"
+                   if not problem.recorded_current else
+                   " (currents not compared: no armature constant fitted)")
         super().__init__(f"runs {runs}: channels {channels}{missing} cannot identify "
                          f"{', '.join(bad) or 'any constant'}{hint}; leave it out of --fit")
         self.check = check

@@ -11,6 +11,13 @@ intervals take the residuals' correlation in time into account
 (:mod:`flexjoint_mj.identification.covariance`), so the quantisation is modelled,
 not averaged away as if white. The speed filter of a sensor set plays no part: a run
 file holds angles, and the fit differentiates nothing it compares.
+
+A current channel has a second floor, the replay's own: the adaptive integration
+(:mod:`flexjoint_mj.integration`) holds a replay's angles far inside the encoders'
+resolution but leaves the currents' error uncontrolled (the motors filter it before it
+reaches an angle), so a replayed current is only as good as :data:`REPLAY_CURRENT_A`,
+and it changes by milliamperes where a small change of the constants changes the
+integrator's steps. The current floor is the sensor's and the replay's together.
 """
 
 from __future__ import annotations
@@ -20,9 +27,15 @@ import math
 
 from flexjoint_mj.sensors import SensorSettings
 
-__all__ = ["MeasurementModel", "CURRENT_FLOOR_A", "EXACT_FLOOR_RAD"]
+__all__ = ["MeasurementModel", "CURRENT_FLOOR_A", "EXACT_FLOOR_RAD", "REPLAY_CURRENT_A"]
 
 CURRENT_FLOOR_A = 1e-3  # A: a current sensor's resolution class (a 12-bit ADC over ±2 A)
+REPLAY_CURRENT_A = 4e-3
+"""A: RMS error of a replay's currents against the model's exact solution. Measured on the
+30 s designed excitation of the recovery study's 20 plants, the adaptive replay against
+a 20 µs RK4 one (whose currents agree with a 5 µs one to 1e-9 A): 2.7-7.1 mA RMS per
+motor, mean 4.3 mA, peaks of 0.03-0.1 A (the link angles meanwhile within 2-7e-7 rad
+RMS, the rotor angles 1.3-3.8e-5 rad, both inside their encoders' floors)."""
 EXACT_FLOOR_RAD = 1e-9  # rad: an "exact" angle still carries float rounding of a log
 
 
@@ -42,12 +55,15 @@ class MeasurementModel:
     motor_floor_rad : float
         Rotor angles (of the rotor), rad.
     current_floor_a : float
-        Currents, A.
+        Currents as the sensor reads them, A.
+    replay_current_a : float
+        How closely a replay's currents follow the model, A (see the module docstring).
     """
 
     link_floor_rad: float
     motor_floor_rad: float
     current_floor_a: float = CURRENT_FLOOR_A
+    replay_current_a: float = REPLAY_CURRENT_A
 
     @classmethod
     def from_sensors(cls, sensors: SensorSettings) -> MeasurementModel:
@@ -67,6 +83,11 @@ class MeasurementModel:
                                           sensors.motor_noise_rad))
 
     def floors(self, with_current: bool) -> tuple[float, ...]:
-        """Return the floors of the channels ``q1, q2, qm1, qm2[, i1, i2]``."""
+        """Return the floors of the channels ``q1, q2, qm1, qm2[, i1, i2]``.
+
+        A current's is the sensor's and the replay's errors together,
+        ``hypot(current_floor_a, replay_current_a)``.
+        """
         out = (self.link_floor_rad,) * 2 + (self.motor_floor_rad,) * 2
-        return out + ((self.current_floor_a,) * 2 if with_current else ())
+        current = math.hypot(self.current_floor_a, self.replay_current_a)
+        return out + ((current,) * 2 if with_current else ())

@@ -17,7 +17,7 @@ import numpy as np
 from flexjoint_mj.params import PAPER_PLANT, PER_JOINT_FIELDS, PlantParams
 
 __all__ = ["Term", "terms_of", "parse_fit", "DEFAULT_CANDIDATES", "FITTABLE", "Terms",
-           "GEOMETRY", "with_values"]
+           "GEOMETRY", "ELECTRICAL", "with_values"]
 
 GEOMETRY = ("l", "lc", "r")
 """Lengths, centres of mass and gear ratios: what a builder knows exactly, never fitted."""
@@ -28,6 +28,10 @@ FITTABLE = tuple(name for name in PER_JOINT_FIELDS if name not in GEOMETRY)
 DEFAULT_CANDIDATES = ("m", "I", "b", "c", "J", "B", "K")
 """What the default fit tries: the mechanical constants datasheets rarely give. The
 electrical ones (R, L, Km, Kb) a motor's datasheet gives; the geometry is known."""
+
+ELECTRICAL = ("R", "L", "Km", "Kb")
+"""The armature's constants: fitting one of them is what the current channels are
+compared for (:class:`flexjoint_mj.identification.fit.OutputError`)."""
 
 # Constants that may be zero (friction); the others are strictly positive.
 _NON_NEGATIVE = ("b", "c", "B")
@@ -175,6 +179,11 @@ class Terms:
         """Return the base plant with the terms set to ``values`` (their units)."""
         return with_values(self.base, {(t.field, t.joint): v
                                        for t, v in zip(self.terms, values, strict=True)})
+
+    @property
+    def electrical(self) -> bool:
+        """Whether any fitted term is one of :data:`ELECTRICAL`."""
+        return any(t.field in ELECTRICAL for t in self.terms)
 
     def subset(self, keep: Sequence[int]) -> Terms:
         """Return the terms at the indices ``keep``, against the same base."""

@@ -179,7 +179,12 @@ def _markdown(identification: Identification, runs: list[RunData],
         lines.append("Every fitted constant is determined on its own (no direction of the "
                      "constants leaves the outputs unmoved within 5 %).")
     if result.terms.size and "current1" not in result.channels:
-        lines += ["", "Without currents, Km and Kb enter the angles only as Km/R and "
+        if all(run.current is not None for run in runs):
+            lines += ["", "The recorded currents gave the first state but were not compared: "
+                      "no armature constant (R, L, Km, Kb) was fitted, and a replay's "
+                      "currents follow the model only to milliamperes, while the angles "
+                      "determine the mechanical constants."]
+        lines += ["", "From the angles alone, Km and Kb enter only as Km/R and "
                   "B·R/Km + Kb (the armature's 0.6 ms lag apart), so they are not fitted "
                   "apart; give them from the datasheet."]
     lines += ["", "## Correlation", "", "![correlation](correlation.png)", "",
