@@ -129,6 +129,51 @@ def test_currents_separate_rotor_damping_from_the_back_emf():
     assert np.allclose(result.estimates, terms.values(truth), rtol=1e-2)
 
 
+def test_a_replay_s_currents_are_as_good_as_the_measurement_model_says():
+    """The current floor's replay part against a tight reference of the same model."""
+    from flexjoint_mj.identification.measurement import REPLAY_CURRENT_A
+    from flexjoint_mj.twin import ControllerBatch, simulate_batch
+
+    truth = _truth(seed=31)
+    run = _closed_loop_run(truth, 3.0)
+    scenario = recorded_scenario("replay", run.duration_s, run.period_s, run.q_measured[0],
+                                 run.qm_measured[0], run.current[0])
+    voltage = RecordedVoltage(run.time_s, run.voltage)
+    replay = rollout_batch([truth], scenario, voltage)[0]
+    # Fixed 20 us RK4 agrees with 5 us to 1e-9 A and 1e-12 rad: the reference.
+    reference = np.asarray(simulate_batch(
+        ControllerBatch("pd", np.zeros((1, 4))), scenario, disturbance=voltage, params=[truth],
+        record=True, integrator="rk4", timestep_s=2e-5).state)[0]
+    error = np.sqrt(np.mean((replay - reference) ** 2, axis=0))
+    floors = MeasurementModel.from_sensors(REALISTIC)
+    # Measured 4.9 and 2.9 mA here, 2.7-7.1 mA on the 30 s recovery runs: the constant
+    # is the order of the replay's error, not a margin on it.
+    ratio = error[8:10] / REPLAY_CURRENT_A
+    assert np.all((ratio > 0.5) & (ratio < 2.0)), ratio
+    # The angles meanwhile stay far inside their encoders' floors (measured 1.8-2.7e-7 and
+    # 1.5e-5 rad), which is why they, not the currents, are compared.
+    assert np.all(error[0:2] < floors.link_floor_rad / 10)
+    assert np.all(error[2:4] < floors.motor_floor_rad / 2)
+
+
+def test_currents_are_compared_only_for_an_armature_constant():
+    from flexjoint_mj.identification.fit import OutputError
+
+    truth = _truth(seed=32)
+    run = _open_loop_run(truth, 2.0, REALISTIC, with_current=True)
+    model = MeasurementModel.from_sensors(REALISTIC)
+    mechanical = OutputError([run], Terms(terms_of(("K", "b")), truth), model)
+    assert mechanical.channels == ("q_measured1", "q_measured2", "qm_measured1",
+                                   "qm_measured2")
+    # The recorded currents still give the first state: the rollout starts from them.
+    start = mechanical._first_states(0, [truth], mechanical.start(truth)[None])[0]
+    assert np.array_equal(start[8:10], run.current[0])
+    electrical = OutputError([run], Terms(terms_of(("B", "Kb")), truth), model)
+    assert electrical.channels[4:] == ("current1", "current2")
+    # The sensor's resolution and the replay's error together (1 and 4 mA).
+    assert electrical.floors[4] == pytest.approx(np.hypot(1e-3, 4e-3), rel=1e-12)
+
+
 # --- Command line -------------------------------------------------------------------
 
 def _save(path, run: RunData, drop=(), **replace):
@@ -169,21 +214,41 @@ def _bad_runs(run: RunData, folder):
     short = {k: v[:1000] for k, v in {"time_s": t, "voltage": run.voltage,
                                       "q_measured": run.q_measured,
                                       "qm_measured": run.qm_measured}.items()}
+    over = run.voltage.copy()
+    over[300, 1] = 41.0
+    backwards = t.copy()
+    backwards[1:] = t[0] - (t[1:] - t[0])
+    current = np.zeros_like(run.voltage)
+    current[10, 0] = np.inf
     cases = {
         "missing": (_save(folder / "missing.npz", run, drop=("qm_measured",)), "qm_measured"),
         "non-uniform": (_save(folder / "jitter.npz", run, time_s=jittered), "time_s"),
         "nan": (_save(folder / "nan.npz", run, q_measured=nan), "q_measured"),
         "saturated": (_save(folder / "saturated.npz", run, voltage=saturated), "voltage"),
+        "over-limit": (_save(folder / "over.npz", run, voltage=over), "voltage"),
+        "backwards": (_save(folder / "backwards.npz", run, time_s=backwards), "time_s"),
+        "length": (_save(folder / "length.npz", run, qm_measured=run.qm_measured[:-5]),
+                   "qm_measured"),
+        "shape": (_save(folder / "shape.npz", run, voltage=run.voltage[:, 0]), "voltage"),
+        "current": (_save(folder / "current.npz", run, current=current), "current"),
     }
     np.savez(folder / "coarse.npz", **coarse)
     np.savez(folder / "short.npz", **short)
     cases["coarse"] = (folder / "coarse.npz", "time_s")
     cases["short"] = (folder / "short.npz", "time_s")
+    # A CSV with one of a pair's columns missing.
+    header = "time_s,voltage1,voltage2,q_measured1,q_measured2,qm_measured1"
+    rows = np.column_stack([t, run.voltage, run.q_measured, run.qm_measured[:, 0]])
+    np.savetxt(folder / "column.csv", rows, delimiter=",", header=header, comments="")
+    cases["csv-column"] = (folder / "column.csv", "qm_measured")
     return cases
 
 
-@pytest.mark.parametrize("case", ["missing", "non-uniform", "nan", "saturated", "coarse",
-                                  "short"])
+_BAD_RUNS = ["missing", "non-uniform", "nan", "saturated", "coarse", "short", "over-limit",
+             "backwards", "length", "shape", "current", "csv-column"]
+
+
+@pytest.mark.parametrize("case", _BAD_RUNS)
 def test_bad_runs_exit_2_in_one_line_naming_run_and_channel(recorded, case, tmp_path,
                                                              capsys):
     from flexjoint_mj.identify import main
@@ -197,6 +262,18 @@ def test_bad_runs_exit_2_in_one_line_naming_run_and_channel(recorded, case, tmp_
     assert err.count("\n") == 1 and path.name in err and f"channel {channel}" in err
     assert not out.exists() and not (tmp_path / "r.json").exists()
     assert not (tmp_path / "report").exists()
+
+
+def test_a_bad_held_out_run_exits_2_naming_it_before_the_fit(recorded, tmp_path, capsys):
+    from flexjoint_mj.identify import main
+
+    path, channel = _bad_runs(recorded["run"], tmp_path)["nan"]
+    out = tmp_path / "plant.json"
+    status = main([str(recorded["path"]), "--out", str(out), "--fit", "K,b",
+                   "--plant-params", str(recorded["datasheet"]), "--validate", str(path)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1
+    assert f"run {path.name}: channel {channel}" in err and not out.exists()
 
 
 def test_a_fit_the_runs_cannot_support_exits_2_without_outputs(recorded, tmp_path, capsys):
@@ -283,6 +360,27 @@ def test_design_writes_a_scenario_file_every_command_runs(tmp_path, capsys):
     assert status == 0, capsys.readouterr().err
     record = json.loads((tmp_path / "run.json").read_text())
     assert record["scenario"] == "excitation"
+
+
+@pytest.mark.parametrize("flag", ["--json", "--plot"])
+def test_simulate_refuses_to_write_over_its_scenario_file(flag, tmp_path, capsys):
+    from flexjoint_mj import simulate
+    from flexjoint_mj.scenario_files import write_scenario_file
+
+    path = write_scenario_file(_scenario(DesignSettings(duration_s=2.0), 1.0),
+                               tmp_path / ("excite.json" if flag == "--json" else "x.png"))
+    before = path.read_bytes()
+    # A scenario file is named by its .json suffix; the plot's must be .png, so the
+    # --plot case reads the file through a name that only the collision check refuses.
+    scenario = path if flag == "--json" else tmp_path / "link.json"
+    if flag == "--plot":
+        scenario.symlink_to(path)
+    status = simulate.main(["--scenario", str(scenario), "--controller", "pd", "--plant",
+                            "analytic", "--duration", "0.1", flag, str(path)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1
+    assert "is --scenario, which this command reads" in err
+    assert path.read_bytes() == before
 
 
 def test_open_loop_scenario_file_drives_the_motors(tmp_path):
