@@ -314,6 +314,35 @@ def _with_scenario_voltage(scenarios: list, disturbance):
     return _AddedVoltage(driven[0].input_voltage, disturbance)
 
 
+def input_files(args: argparse.Namespace) -> list[tuple[str, pathlib.Path]]:
+    """Return ``(flag, path)`` of the files the scenario, plant and sensor flags read.
+
+    A command passes them to its :class:`~flexjoint_mj.outputs.OutputTransaction`, so
+    that an output naming one of them is refused before any work instead of
+    overwriting what the command reads. Named scenarios and sensor presets read no file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed flags (``--scenario``, ``--plant-params``, ``--sensors``, as present).
+
+    Returns
+    -------
+    list of (str, pathlib.Path)
+    """
+    found = []
+    scenario = getattr(args, "scenario", None)
+    names = (scenario,) if isinstance(scenario, str) else tuple(scenario or ())
+    found += [("--scenario", pathlib.Path(name)) for name in names
+              if name.lower().endswith(".json")]
+    if getattr(args, "plant_params", None) is not None:
+        found.append(("--plant-params", pathlib.Path(args.plant_params)))
+    sensors = getattr(args, "sensors", None)
+    if sensors is not None and pathlib.Path(sensors).is_file():
+        found.append(("--sensors", pathlib.Path(sensors)))
+    return found
+
+
 def add_plant_arguments(parser: argparse.ArgumentParser, *, rotor_mount: bool = True) -> None:
     """Add ``--plant-params`` (and ``--rotor-mount``) to ``parser``.
 

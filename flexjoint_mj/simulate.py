@@ -33,6 +33,7 @@ from flexjoint_mj.cli import (
     add_loop_arguments,
     add_plant_arguments,
     add_sensor_arguments,
+    input_files,
     loop_settings,
     plant_from_args,
     run_command,
@@ -339,7 +340,7 @@ def _main(args) -> int:
     asked = _output_paths(args, settings.scenario.name, label)
     _check_size(args, settings, len(planned), asked)
     inputs = [("--params" if args.params is not None else "the shipped tuning", read)
-              for *_, read in planned]
+              for *_, read in planned] + input_files(args)
     with OutputTransaction(inputs=inputs) as outputs:
         staged = {name: outputs.reserve(flag, path, _OUTPUTS[name])
                   for name, (flag, path) in asked.items()}
