@@ -28,6 +28,7 @@ from flexjoint_mj.cli import (
     CommandError,
     OneLineParser,
     add_sensor_arguments,
+    input_files,
     plant_from_args,
     run_command,
     sensors_from_args,
@@ -129,9 +130,7 @@ def _design(args) -> int:
 
     sensors = REALISTIC if sensors is None else sensors
     started = time.perf_counter()
-    inputs = [(flag, path) for flag, path in (("--plant-params", args.plant_params),)
-              if path is not None]
-    with OutputTransaction(inputs=inputs) as outputs:
+    with OutputTransaction(inputs=input_files(args)) as outputs:
         staged = outputs.reserve("--design", args.design, (".json",))
         json_path = (outputs.reserve("--json", args.json, (".json",))
                      if args.json is not None else None)
@@ -191,11 +190,8 @@ def _identify(args, command: str) -> int:
     except RunError as error:
         raise CommandError(str(error)) from None
     plant = "mujoco" if args.rotor_mount == "link" else "twin"
-    inputs = [("RUN", path) for path in args.runs] + [
-        (flag, path) for flag, path in (("--plant-params", args.plant_params),
-                                        ("--validate", args.validate),
-                                        ("--sensors", pathlib.Path(args.sensors)))
-        if path is not None and pathlib.Path(path).is_file()]
+    inputs = [("RUN", path) for path in args.runs] + input_files(args) + (
+        [("--validate", args.validate)] if args.validate is not None else [])
     with OutputTransaction(inputs=inputs) as outputs:
         out_path = outputs.reserve("--out", args.out, (".json",))
         json_path = (outputs.reserve("--json", args.json, (".json",))

@@ -383,6 +383,19 @@ def test_simulate_refuses_to_write_over_its_scenario_file(flag, tmp_path, capsys
     assert path.read_bytes() == before
 
 
+def test_design_refuses_to_write_its_experiment_over_the_one_it_assesses(tmp_path, capsys):
+    from flexjoint_mj.identify import main
+    from flexjoint_mj.scenario_files import write_scenario_file
+
+    path = write_scenario_file(_scenario(DesignSettings(duration_s=2.0), 1.0),
+                               tmp_path / "excite.json")
+    before = path.read_bytes()
+    status = main(["--design", str(path), "--scenario", str(path)])
+    err = capsys.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "is --scenario" in err
+    assert path.read_bytes() == before
+
+
 def test_open_loop_scenario_file_drives_the_motors(tmp_path):
     from flexjoint_mj.closed_loop import run as closed_loop_run
     from flexjoint_mj.plant import AnalyticPlant
