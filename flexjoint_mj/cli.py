@@ -142,6 +142,20 @@ def _scenario_names(text: str) -> tuple[str, ...]:
     return names
 
 
+def add_scenario_argument(parser: argparse.ArgumentParser, help_text: str) -> None:
+    """Add an optional ``--scenario NAME|FILE.json`` (one scenario) to ``parser``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The command's parser.
+    help_text : str
+        What the scenario is for in this command.
+    """
+    parser.add_argument("--scenario", metavar="NAME|FILE.json", type=_scenario_choice,
+                        default=None, help=help_text)
+
+
 def add_loop_arguments(parser: argparse.ArgumentParser, *, default_scenario: str | None = None,
                        several: bool = False) -> None:
     """Add ``--scenario``, ``--disturbance``, ``--delay`` and ``--duration`` to ``parser``.

@@ -41,6 +41,7 @@ from flexjoint_mj.reproduce.tuning import (
     shipped_tunings,
     tune_all,
 )
+from flexjoint_mj.scenario_files import write_scenario_file
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -566,10 +567,19 @@ def test_drawn_plants_scale_m_k_r_km_and_kb_together():
     ["--feedforward", "gravity"],
     ["--quick", "--feedforward"],
     ["--feedforward", "flatness+start"],  # the study's set points cannot be planned
+    ["--scenario", "nowhere"],
+    ["--scenario", "tracking"],  # Simulation 3 runs it already
+    ["--scenario", "missing.json"],
+    ["--scenario", "open.json"],  # open-loop voltages: no controller to run
+    ["--scenario", "excite.json", "--json", "excite.json"],  # would overwrite its input
 ])
 def test_bad_arguments_give_one_line_and_status_2(argv, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "a-file.txt").write_text("not a folder")
+    (tmp_path / "open.json").write_text(json.dumps(
+        {"name": "open", "duration_s": 0.2, "q0": [-0.5, 0.0],
+         "voltage": {"type": "samples", "values_v": [[1.0, 0.0]] * 201}}))
+    write_scenario_file(_excitation(2.0), tmp_path / "excite.json")
     try:
         status = reproduce_main(argv)
     except SystemExit as exit_:  # argparse's own refusals exit inside parse_args
@@ -600,12 +610,21 @@ FIGURES = (
 )
 
 
+def _excitation(seconds: float):
+    """The identification experiment (a scenario file's content) of that length."""
+    from flexjoint_mj.identification.design import DesignSettings, _scenario
+
+    return _scenario(DesignSettings(duration_s=seconds), 1.0)
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("quick")
+    # The study also runs a scenario file, as identify --design writes them.
+    write_scenario_file(_excitation(2.0), out / "excite.json")
     process = subprocess.run(
         [sys.executable, "-m", "flexjoint_mj.reproduce", "--quick", "--out", str(out / "report"),
-         "--json", str(out / "copy.json")],
+         "--json", str(out / "copy.json"), "--scenario", "excite.json"],
         capture_output=True, text=True, cwd=out, timeout=600)
     assert process.returncode == 0, process.stderr
     return out / "report", process
@@ -663,6 +682,31 @@ def test_quick_run_writes_every_section_figure_and_claim(quick_run):
     # (measured <= 4e-5, T1's stick phases); 1e-3 leaves room without hiding a real gap.
     assert all(row["setpoint"] < 1e-3 for row in largest.values())
     assert "Every tuned seed on MuJoCo, scenario by scenario" in text
+
+
+@pytest.mark.slow
+def test_quick_run_runs_the_scenario_file_beside_simulation_3(quick_run):
+    folder, _ = quick_run
+    results = json.loads((folder / "results.json").read_text())
+    assert results["added_scenario"] == {"name": "excitation", "given": "excite.json"}
+    assert results["meta"]["settings"]["scenario"] == "excite.json"
+    added = results["sim3"]["excitation"]
+    assert set(added) == set(results["tunings"])
+    text = (folder / "report.md").read_text()
+    assert "The same tuned seeds on `excitation` (`--scenario excite.json`" in text
+    assert all(math.isfinite(m) and m > 0.0 for r in added.values() for m in r["mrse"])
+    # The twin's figure is checked on MuJoCo like the other scenarios of Simulation 3.
+    assert any(c["scenario"] == "excitation"
+               for c in results["robustness"]["scenario_crosscheck"])
+    # And simulate runs the same file like a named scenario, to the same figure: the
+    # twin and the per-step analytic loop take the same steps, rounding apart.
+    shipped = ROOT / "flexjoint_mj" / "data" / "tuned" / "paper" / "it2.json"
+    out = folder.parent / "excite-it2.json"
+    subprocess.run([sys.executable, "-m", "flexjoint_mj.simulate", "--params", str(shipped),
+                    "--scenario", "excite.json", "--plant", "analytic", "--json", str(out)],
+                   check=True, capture_output=True, cwd=folder.parent, timeout=300)
+    assert json.loads(out.read_text())["mrse"] == pytest.approx(added["it2"]["mrse"][0],
+                                                                rel=1e-9)
 
 
 @pytest.mark.slow

@@ -31,6 +31,7 @@ from flexjoint_mj.cli import (
     CommandError,
     OneLineParser,
     add_plant_arguments,
+    add_scenario_argument,
     add_scheduler_argument,
     add_sensor_arguments,
     check_scheduler,
@@ -82,6 +83,10 @@ def build_parser() -> OneLineParser:
                              "the gravity voltage); the planned start (flatness+start) is not "
                              "offered: the study's set points start too far from their "
                              "reference for it")
+    add_scenario_argument(
+        parser, "also run every tuned seed of every kind on this scenario, a registered "
+                "one beside the study's own or a scenario file (identify --design writes "
+                "them), twin and MuJoCo, reported with Simulation 3")
     add_scheduler_argument(parser)
     add_plant_arguments(parser, rotor_mount=False)
     add_sensor_arguments(parser)
@@ -123,7 +128,8 @@ def _settings(args):
         raise CommandError(f"--out {args.out}: is a file; give a folder")
     plant = {"plant": plant_from_args(args),
              "plant_file": None if args.plant_params is None else str(args.plant_params),
-             "sensors": sensors_from_args(args), "feedforward": args.feedforward}
+             "sensors": sensors_from_args(args), "feedforward": args.feedforward,
+             "scenario": _check_scenario(args.scenario)}
     if args.quick:
         return quick_settings(threads=args.threads, **plant)
     settings = full_settings(seeds=seeds, threads=args.threads, **plant)
@@ -132,6 +138,19 @@ def _settings(args):
 
         settings = dataclasses.replace(settings, videos=False)
     return settings
+
+
+def _check_scenario(name: str | None) -> str | None:
+    """Return ``--scenario``'s value once it reads as a scenario the study can add."""
+    if name is None:
+        return None
+    from flexjoint_mj.reproduce.settings import study_scenario
+
+    try:
+        study_scenario(name)
+    except ValueError as error:
+        raise CommandError(f"--scenario {name}: {error}") from None
+    return name
 
 
 class _Interrupts:
@@ -218,6 +237,8 @@ def _reserve(outputs, args, settings) -> None:
     if settings.quick:
         for kind in settings.paper_kinds():
             outputs.add_input("a shipped tuning", TUNED_DIR / f"{kind.name}.json")
+    if args.scenario is not None and args.scenario.lower().endswith(".json"):
+        outputs.add_input("--scenario", args.scenario)
     outputs.prepare(f"--out {args.out}", args.out)
     outputs.reserve("--out", args.out / "results.json", (".json",))
     outputs.reserve("--out", args.out / "report.md", (".md",))

@@ -185,7 +185,7 @@ def preset_runs(scenario_name: str, readings: Sequence[str], *,
             for reading in readings}
 
 
-def tuned_runs(tunings: Mapping[str, Sequence[Any]], scenario_name: str, *,
+def tuned_runs(tunings: Mapping[str, Sequence[Any]], scenario_name: str | Scenario, *,
                amplitude_v: float = 0.0, delay_s: float = 0.0, record: bool = True,
                keep: Mapping[str, int] | None = None, params: PlantParams | None = None,
                threads: int | None = None) -> dict[str, Runs]:
@@ -195,8 +195,8 @@ def tuned_runs(tunings: Mapping[str, Sequence[Any]], scenario_name: str, *,
     ----------
     tunings : mapping
         Kind name to its tunings (objects with ``controller``), seed order.
-    scenario_name : str
-        Scenario.
+    scenario_name : str or Scenario
+        A registered scenario's name, or the scenario itself (a scenario file's).
     amplitude_v, delay_s : float
         Disturbance amplitude (V) and feedback delay (s).
     record : bool
@@ -213,7 +213,8 @@ def tuned_runs(tunings: Mapping[str, Sequence[Any]], scenario_name: str, *,
     dict of str to Runs
         One entry per kind, one run per seed.
     """
-    scenario = get_scenario(scenario_name)
+    scenario = (get_scenario(scenario_name) if isinstance(scenario_name, str)
+                else scenario_name)
     keep = {} if keep is None else keep
     return {name: run_controllers(name, [t.controller for t in items], scenario,
                                   amplitude_v=amplitude_v, delay_s=delay_s, record=record,
@@ -690,7 +691,9 @@ class ScenarioCheck:
 
 def scenario_crosscheck(tunings: Mapping[str, Sequence[Any]],
                         sim3: Mapping[str, Mapping[str, Runs]], *,
-                        params: PlantParams | None = None) -> list[ScenarioCheck]:
+                        params: PlantParams | None = None,
+                        scenarios: Mapping[str, Scenario] | None = None
+                        ) -> list[ScenarioCheck]:
     """Re-run every tuned seed of Simulation 3 on MuJoCo, scenario by scenario.
 
     The Monte-Carlo cross-check covers the set point only; the tracking scenario
@@ -706,6 +709,9 @@ def scenario_crosscheck(tunings: Mapping[str, Sequence[Any]],
         ``{scenario: {kind: Runs}}`` of :func:`tuned_runs`, one run per seed.
     params : PlantParams, optional
         The nominal plant (default the paper's).
+    scenarios : mapping, optional
+        Scenarios of ``sim3`` by name that are not registered ones (a scenario file's);
+        the others are looked up by name.
 
     Returns
     -------
@@ -713,9 +719,10 @@ def scenario_crosscheck(tunings: Mapping[str, Sequence[Any]],
     """
     from flexjoint_mj.tuning import mujoco_mrse
 
+    scenarios = {} if scenarios is None else scenarios
     checks = []
     for scenario_name, by_kind in sim3.items():
-        scenario = get_scenario(scenario_name)
+        scenario = scenarios.get(scenario_name) or get_scenario(scenario_name)
         for name, runs in by_kind.items():
             for index, tuning in enumerate(tunings[name]):
                 twin = float(runs.mrse[index])

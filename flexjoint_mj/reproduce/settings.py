@@ -35,7 +35,10 @@ __all__ = ["StudyKind", "STUDY_KINDS", "study_kind", "TuningSettings", "Robustne
            "quick_settings", "DEFAULT_SEEDS", "ROBUST_SEEDS", "ROBUST_DRAWS",
            "ROBUST_PARTICLES", "ROBUST_ITERATIONS", "QUICK_PARTICLES", "QUICK_ITERATIONS",
            "PAPER_FEEDFORWARD", "DEPLOYABLE_FEEDFORWARD", "STUDY_FEEDFORWARD_MODES",
-           "feedforward_words"]
+           "feedforward_words", "TRACKED_SCENARIOS", "study_scenario"]
+
+TRACKED_SCENARIOS = ("setpoint", "tracking", "sine")
+"""Scenarios every tuned controller runs (Simulation 3: Figs. 14-16, eq. 59)."""
 
 DEFAULT_SEEDS = 5  # at least five PSO seeds per controller (docs/reproduction.md)
 
@@ -487,6 +490,10 @@ class StudySettings:
         (:func:`full_settings` and :func:`quick_settings` build them so); ``--quick``
         runs the shipped files and the Table 3 presets with it too. It is part of the
         tunings' cache identity through their :attr:`TuningSettings.feedforward`.
+    scenario : str or None
+        ``--scenario``: a scenario (registered name or scenario file) on which every
+        tuned seed also runs, beside Simulation 3's (:func:`study_scenario`); None: none.
+        The tunings do not depend on it.
     """
 
     quick: bool = False
@@ -503,6 +510,7 @@ class StudySettings:
     measurement: MeasurementSettings = dataclasses.field(default_factory=MeasurementSettings)
     sensors: SensorSettings = IDEAL
     feedforward_override: str | None = None
+    scenario: str | None = None
 
     def __post_init__(self) -> None:
         owner = "StudySettings"
@@ -584,6 +592,37 @@ class StudySettings:
         return self.sensors
 
 
+def study_scenario(name: str):
+    """Return the scenario ``--scenario`` adds to Simulation 3: a name or a scenario file.
+
+    Parameters
+    ----------
+    name : str
+        A registered scenario's name, or a scenario file (``.json``).
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ValueError
+        For an unknown name or a bad file, a scenario the study runs already (its name
+        among :data:`TRACKED_SCENARIOS`), or one that drives the motors open loop (the
+        study runs controllers).
+    """
+    from flexjoint_mj.scenario_files import resolve_scenario
+
+    scenario = resolve_scenario(name)
+    if scenario.name in TRACKED_SCENARIOS:
+        raise ValueError(f"Simulation 3 runs a scenario named {scenario.name!r} already; "
+                         "give another")
+    if getattr(scenario, "input_voltage", None) is not None:
+        raise ValueError(f"{scenario.name} drives the motors open loop; the study runs its "
+                         "tuned controllers on a reference")
+    return scenario
+
+
 def _feedforwards(override: str | None) -> dict[str, str]:
     """Return the feed-forward of the paper procedure and of the second ones under ``override``."""
     if override is None:
@@ -594,8 +633,8 @@ def _feedforwards(override: str | None) -> dict[str, str]:
 
 def full_settings(*, seeds: int = DEFAULT_SEEDS, threads: int | None = None,
                   plant: PlantParams = PAPER_PLANT, plant_file: str | None = None,
-                  sensors: SensorSettings = IDEAL,
-                  feedforward: str | None = None) -> StudySettings:
+                  sensors: SensorSettings = IDEAL, feedforward: str | None = None,
+                  scenario: str | None = None) -> StudySettings:
     """Return the full study: the paper's swarm for ``seeds`` seeds per kind, 200 draws.
 
     The deployable procedure gets the same ``seeds``; the one on plant draws
@@ -603,7 +642,7 @@ def full_settings(*, seeds: int = DEFAULT_SEEDS, threads: int | None = None,
     nominal plant of every run (default the paper's); ``sensors`` what the controllers
     measure (default ideal); ``feedforward`` the override of every procedure's
     feed-forward (:attr:`StudySettings.feedforward_override`; default None, each its
-    own).
+    own); ``scenario`` the one added to Simulation 3 (:attr:`StudySettings.scenario`).
     """
     modes = _feedforwards(feedforward)
     return StudySettings(quick=False, tuning=TuningSettings(seeds=seeds,
@@ -613,12 +652,13 @@ def full_settings(*, seeds: int = DEFAULT_SEEDS, threads: int | None = None,
                                                       robust_seeds=min(seeds, ROBUST_SEEDS),
                                                       feedforward=modes["second"]),
                          plant=plant, plant_file=plant_file, sensors=sensors,
-                         feedforward_override=feedforward)
+                         feedforward_override=feedforward, scenario=scenario)
 
 
 def quick_settings(*, threads: int | None = None, plant: PlantParams = PAPER_PLANT,
                    plant_file: str | None = None, sensors: SensorSettings = IDEAL,
-                   feedforward: str | None = None) -> StudySettings:
+                   feedforward: str | None = None,
+                   scenario: str | None = None) -> StudySettings:
     """Return the ``--quick`` study: shipped tunings, 20 draws, a 2 x 3 grid, 1 MuJoCo run.
 
     The measurement section runs :data:`QUICK_MEASUREMENT` (four levels, one noise
@@ -630,7 +670,7 @@ def quick_settings(*, threads: int | None = None, plant: PlantParams = PAPER_PLA
     paper's); the shipped tunings were made on the paper's. ``sensors``: what the
     controllers measure (default ideal). ``feedforward``: the override of every
     procedure's feed-forward (default None, each its own); the shipped files, tuned
-    without one, then run with it.
+    without one, then run with it. ``scenario``: the one added to Simulation 3.
     """
     robustness = RobustnessSettings(draws=20, amplitudes_v=(0.0, 4.0),
                                     delays_s=(0.0, 0.1, 0.3), mujoco_checks=1)
@@ -644,4 +684,4 @@ def quick_settings(*, threads: int | None = None, plant: PlantParams = PAPER_PLA
                          robustness=robustness, threads=threads, videos=False,
                          procedures=procedures, plant=plant, plant_file=plant_file,
                          sensors=sensors, measurement=QUICK_MEASUREMENT,
-                         feedforward_override=feedforward)
+                         feedforward_override=feedforward, scenario=scenario)

@@ -33,8 +33,10 @@ from flexjoint_mj.reproduce.settings import (
     MEASUREMENT_PROCEDURES,
     PAPER_FEEDFORWARD,
     STUDY_KINDS,
+    TRACKED_SCENARIOS,
     StudySettings,
     feedforward_words,
+    study_scenario,
 )
 from flexjoint_mj.reproduce.tuning import Tuning, best_tuning, shipped_tunings, tune_all
 
@@ -46,8 +48,6 @@ STAGES = ("tuning", "simulation 1", "simulation 2", "simulation 3", "table 5",
           "claims")
 """The stages of :func:`run_study`, in order (the report adds its own)."""
 
-TRACKED_SCENARIOS = ("setpoint", "tracking", "sine")
-"""Scenarios every tuned controller runs (Simulation 3: Figs. 14-16, eq. 59)."""
 
 
 def paper_procedure_title(feedforward: str = PAPER_FEEDFORWARD) -> str:
@@ -99,7 +99,8 @@ class StudyResults:
         (Simulation 1) and on the tracking scenario (Simulation 2).
     sim3 : dict
         ``{scenario: {kind: Runs}}``: every tuned seed on the set point, the tracking
-        scenario and eq. 59 (Simulation 3).
+        scenario and eq. 59 (Simulation 3), and on the settings' ``scenario`` if any
+        (under its name).
     table5 : dict of str to ndarray
         Kind name to set-point MRSE, shape (seeds, amplitudes), rad (Simulation 4).
     sim5 : dict
@@ -266,6 +267,12 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
     sim3 = {name: experiments.tuned_runs(tunings, name, keep=keep, params=plant,
                                          threads=threads)
             for name in TRACKED_SCENARIOS}
+    added = {}
+    if settings.scenario is not None:
+        extra = study_scenario(settings.scenario)
+        added[extra.name] = extra
+        sim3[extra.name] = experiments.tuned_runs(tunings, extra, keep=keep, params=plant,
+                                                  threads=threads)
     stage("table 5")
     table5 = experiments.table5(tunings, settings.table5_amplitudes_v, params=plant,
                                 threads=threads, executor=executor)
@@ -284,7 +291,8 @@ def run_study(settings: StudySettings, out_dir: pathlib.Path, *,
     stage("mujoco check")
     checks = experiments.mujoco_crosscheck({k: (keep[k], best[k]) for k in best}, sample,
                                            robustness.mujoco_checks, nominal=plant)
-    scenario_checks = experiments.scenario_crosscheck(tunings, sim3, params=plant)
+    scenario_checks = experiments.scenario_crosscheck(tunings, sim3, params=plant,
+                                                      scenarios=added)
     stage("procedures")
     procedures = {"paper": evaluate_procedure(
         "paper", paper_procedure_title(feedforward), None if settings.quick else settings.tuning,

@@ -37,6 +37,7 @@ from flexjoint_mj.reproduce.statistics import compare, seed_medians, summarise
 from flexjoint_mj.reproduce.study import TRACKED_SCENARIOS, StudyResults, kinds_in
 
 __all__ = ["results_dict", "machine_facts", "PAIRS", "format_number", "seed_medians",
+           "added_scenarios",
            "grid_centres", "grid_difference", "search_box_walls", "procedures_dict",
            "procedure_effort", "robust_comparisons", "measurement_medians", "measurement_dict"]
 
@@ -71,6 +72,19 @@ def format_number(value: Any, digits: int = 4) -> str:
     if value != 0.0 and (abs(value) < 1e-3 or abs(value) >= 1e5):
         return f"{value:.{digits - 1}e}"
     return f"{value:.{digits}g}"
+
+
+def added_scenarios(results: StudyResults) -> list[str]:
+    """Return the names of the scenarios of Simulation 3 that ``--scenario`` added."""
+    return [name for name in results.sim3 if name not in TRACKED_SCENARIOS]
+
+
+def _added_scenario(results: StudyResults) -> dict[str, Any] | None:
+    """What ``--scenario`` added to Simulation 3 (None: nothing)."""
+    names = added_scenarios(results)
+    if not names:
+        return None
+    return {"name": names[0], "given": results.settings.scenario}
 
 
 def _runs_record(runs) -> dict[str, Any]:
@@ -458,7 +472,8 @@ def results_dict(results: StudyResults, *, figures: Sequence[Mapping[str, str]] 
         "sim2": {r: {k: _runs_record(v) for k, v in per.items()}
                  for r, per in results.sim2.items()},
         "sim3": {s: {k: _runs_record(results.sim3[s][k]) for k in kinds}
-                 for s in TRACKED_SCENARIOS},
+                 for s in results.sim3},
+        "added_scenario": _added_scenario(results),
         "table5": {
             "amplitudes_v": settings.table5_amplitudes_v,
             "paper": rules.PAPER_TABLE5,

@@ -17,6 +17,7 @@ import numpy as np
 
 from flexjoint_mj.reproduce import claims as rules
 from flexjoint_mj.reproduce.report.analysis import (
+    added_scenarios,
     format_number,
     grid_difference,
     measurement_medians,
@@ -398,9 +399,27 @@ def _sim3_section(results: StudyResults, figures) -> list[str]:
         "",
         _table(["kind", "seed", "coordinates on a wall"], _wall_rows(results)),
     ]
+    for name in added_scenarios(results):
+        lines += ["", *_added_scenario_lines(results, name)]
     for key in ("fig11", "fig12", "fig13", "fig14", "fig15", "fig16"):
         lines += ["", _figure_md(figures, key)]
     return lines
+
+
+def _added_scenario_lines(results: StudyResults, name: str) -> list[str]:
+    """The table of every tuned seed on the scenario ``--scenario`` added."""
+    rows = []
+    for kind in kinds_in(results):
+        runs = results.sim3[name][kind]
+        error = runs.metric("max_abs_error")
+        reversals = np.sum(runs.metric("voltage_sign_changes"), axis=-1)
+        rows.append([study_kind(kind).title, _ms(runs.mrse),
+                     f"{_ms(error[:, 0], 3)} / {_ms(error[:, 1], 3)}", _count(reversals),
+                     _ms(np.max(runs.metric("rms_voltage"), axis=-1), 3)])
+    return [f"The same tuned seeds on `{name}` (`--scenario {results.settings.scenario}`; "
+            "not a scenario of the paper; mean ± std over seeds):", "",
+            _table(["kind", "MRSE (rad)", "max |e| j1 / j2 (rad)", "voltage reversals",
+                    "RMS u (V)"], rows)]
 
 
 def _wall_rows(results: StudyResults) -> list[list[str]]:
