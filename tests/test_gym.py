@@ -199,12 +199,43 @@ def test_vector_env_equals_single_envs_with_the_same_seeds(plant, threads, monke
             np.testing.assert_array_equal(obs[i], o)
             np.testing.assert_array_equal(infos["state"][i], info["state"])
             np.testing.assert_array_equal(infos["voltage"][i], info["voltage"])
+            for key in ("mrse", "total_variation", "clipped_periods", "max_abs_error",
+                        "sample", "noise_seed"):
+                np.testing.assert_array_equal(infos[key][i], info[key])
             assert (rewards[i], terminated[i], truncated[i]) == (r, te, tr)
             done[i] = te or tr
         if t == 21:
             assert vector.unwrapped.plant_params == tuple(e.unwrapped.plant_params
                                                           for e in singles)
     assert len(set(vector.unwrapped.plant_params)) == count  # one draw per environment
+
+
+def test_vector_steps_never_change_what_the_caller_holds_and_refill_what_it_dropped():
+    """Exact: the arrays of one step keep their values however many steps follow."""
+    from flexjoint_mj.gym.vector import _Outputs
+
+    count = 4
+    vector = gym.make_vec(fg.GENERIC_ID, num_envs=count, vectorization_mode="vector_entry_point",
+                          plant="analytic", duration_s=0.01)
+    actions = np.random.default_rng(2).uniform(-20.0, 20.0, (30, count, 2))
+    obs, infos = vector.reset(seed=0)
+    held = vector.step(actions[0])
+    # Held whole, through a view, and through the info dict alone.
+    view, info_only = held[0][1:3, 1:5], vector.step(actions[1])[4]
+    before = [np.copy(a) for a in (*held[:4], view)]
+    before_info = {key: np.copy(value) for key, value in info_only.items()}
+    addresses = set()
+    for action in actions[2:]:  # past the end of the episode: autoresets too
+        step = vector.step(action)
+        addresses.add(step[0].__array_interface__["data"][0])
+        del step
+    for kept, value in zip((*held[:4], view), before, strict=True):
+        np.testing.assert_array_equal(kept, value)
+    for key, value in before_info.items():
+        np.testing.assert_array_equal(info_only[key], value)
+    # Dropped at once, a step's arrays are filled again by a later step: the pool's
+    # sets, not one new allocation per step.
+    assert len(addresses) <= _Outputs.KEEP
 
 
 def test_observation_measures_and_info_holds_the_truth():

@@ -173,6 +173,7 @@ class EnvBatch:
         self.reward = np.zeros(n)
         self.flags = np.zeros((n, 2), dtype=np.bool_)
         self.applied = np.zeros((n, 2))
+        self.state = np.zeros((n, 10))
         self.action = np.zeros((n, 2))
         self.no_reset = np.zeros(n, dtype=np.bool_)
         self.ints = self._ints()
@@ -313,21 +314,4 @@ class EnvBatch:
                     self.models, self.work_shape, self.sample, reset, self.action, self.disturbance,
                     self.reference, self.feedforward, self.noise, self.noise_start, self.filters,
                     self.line, self.figures, self.ints, self.floats, self.obs, self.reward,
-                    self.flags, self.applied)
-
-    # -- what the environments report ------------------------------------------------
-
-    def metrics(self, index=slice(None)) -> dict[str, np.ndarray]:
-        """Return the running figures of the environments ``index`` (copies).
-
-        ``mrse`` is eq. (22) over the samples so far (rad), ``total_variation`` each
-        motor's ``sum |Δu|`` (V), ``clipped_periods`` the periods the plant's limit
-        clipped, ``max_abs_error`` each joint's largest ``|e|`` (rad).
-        """
-        # One copy of the figures, the entries views of it (a copy each: 4 times the time).
-        figures = np.array(self.figures[index])
-        samples = self.sample[index] + 1
-        return {"mrse": figures[..., kn.G_ERROR_SUM] / samples,
-                "total_variation": figures[..., kn.G_TV1:kn.G_TV2 + 1],
-                "clipped_periods": figures[..., kn.G_CLIPPED].astype(np.int64),
-                "max_abs_error": figures[..., kn.G_MAX1:kn.G_MAX2 + 1]}
+                    self.flags, self.applied, self.state)

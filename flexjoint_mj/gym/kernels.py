@@ -25,6 +25,8 @@ import math
 import numba
 import numpy as np
 from numba import njit, prange, types
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
 
 from flexjoint_mj import _kernel_cache
 from flexjoint_mj.twin import advance as adv
@@ -56,6 +58,31 @@ N_FILTER = 4
 # ddq_ref, then (optionally) the feed-forward voltages.
 OBSERVATION_SIZE = 13
 O_FEEDFORWARD = 13
+
+
+@intrinsic
+def _borrowed(typingctx, array):
+    """The same array (data, shape, strides) without a reference count of its own.
+
+    A compiled function that takes an array and is not inlined counts a reference on it
+    while it runs: an atomic add and subtract on the count the array shares with every
+    view of it. Two threads doing that for the same arrays, environment after
+    environment (the sensor read takes six of them per step, each parallel task all of
+    them), pull the count's cache line from each other's core. A borrowed view has no
+    count, so nothing is counted. It must not outlive the array it views, which the
+    caller holds for the whole kernel call.
+    """
+    if not isinstance(array, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        source = make_array(array)(context, builder, value=args[0])
+        view = make_array(array)(context, builder)
+        populate_array(view, data=source.data, shape=source.shape, strides=source.strides,
+                       itemsize=source.itemsize, meminfo=None)
+        return view._getvalue()
+
+    return array(array), codegen
 
 
 @njit(cache=True, fastmath=False, error_model="numpy")
@@ -128,12 +155,13 @@ def _error_figures(i, k, x, reference, figures):
 
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _reset(i, memory, x0, sample, reference, feedforward, noise, noise_start, filters, line,
-           figures, ints, floats, obs, reward, flags, applied):
+           figures, ints, floats, obs, reward, flags, applied, state):
     """Start environment i's episode at its initial state: memory, sensors, figures, obs."""
     for c in range(N_MEMORY):
         memory[i, c] = 0.0
     for c in range(N_STATE):
         memory[i, c] = x0[i, c]
+        state[i, c] = x0[i, c]
     memory[i, M_STEP] = floats[adv.S_PERIOD]
     for c in range(N_FIGURES):
         figures[i, c] = 0.0
@@ -182,7 +210,7 @@ def _diverged(x, norm_sq, floats):
 @njit(cache=True, fastmath=False, error_model="numpy")
 def _block(first, last, thread, advance, memory, x0, plants, handles, models, work_shape,
            sample, reset, action, disturbance, reference, feedforward, noise, noise_start,
-           filters, line, figures, ints, floats, obs, reward, flags, applied):
+           filters, line, figures, ints, floats, obs, reward, flags, applied, state):
     """Reset or step environments ``first .. last - 1`` (see :func:`step_envs`).
 
     Each environment's plant memory, plant row and handle are copied into arrays of this
@@ -202,7 +230,7 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
     for i in range(first, last):
         if reset[i]:
             _reset(i, memory, x0, sample, reference, feedforward, noise, noise_start, filters,
-                   line, figures, ints, floats, obs, reward, flags, applied)
+                   line, figures, ints, floats, obs, reward, flags, applied, state)
             continue
         k = sample[i]
         if k >= steps or flags[i, 0]:
@@ -220,6 +248,8 @@ def _block(first, last, thread, advance, memory, x0, plants, handles, models, wo
         advance(x, v1, v2, p, settings, handle, work)
         for c in range(N_MEMORY):
             memory[i, c] = x[c]
+        for c in range(N_STATE):
+            state[i, c] = x[c]
         k += 1
         sample[i] = k
         norm_sq = 0.0
@@ -254,7 +284,7 @@ STEP_SIGNATURE = types.void(
     _F2, _F2, _F2,  # disturbance, reference, feedforward
     _F3, _I1, _F2, _F3, _F2,  # noise, noise_start, filters, line, figures
     _I1, _F1,  # ints, floats
-    _F2, _F1, _B2, _F2)  # obs, reward, flags, applied
+    _F2, _F1, _B2, _F2, _F2)  # obs, reward, flags, applied, state
 """The kernels' one signature (the advance travels as a typed function pointer)."""
 
 
@@ -266,7 +296,7 @@ balance two threads over a batch whose environments differ in work."""
 @njit(cache=True, fastmath=False, error_model="numpy", parallel=True)
 def step_envs(advance, memory, x0, plants, handles, models, work_shape, sample, reset, action,
               disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
-              ints, floats, obs, reward, flags, applied):
+              ints, floats, obs, reward, flags, applied, state):
     """Reset (where ``reset``) or step every environment one period, in parallel.
 
     Parameters
@@ -315,14 +345,27 @@ def step_envs(advance, memory, x0, plants, handles, models, work_shape, sample, 
         Receives terminated and truncated (False on reset).
     applied : float64[N, 2]
         Receives the voltage applied over the period, V (0 on reset).
+    state : float64[N, 10]
+        Receives the state after the period (the memory's first entries, contiguous).
     """
     count = memory.shape[0]
+    # The threads share these arrays: borrowed views count no references on them.
+    memory, x0, plants = _borrowed(memory), _borrowed(x0), _borrowed(plants)
+    handles, models, work_shape = _borrowed(handles), _borrowed(models), _borrowed(work_shape)
+    sample, reset, action = _borrowed(sample), _borrowed(reset), _borrowed(action)
+    disturbance, reference = _borrowed(disturbance), _borrowed(reference)
+    feedforward, noise, noise_start = (_borrowed(feedforward), _borrowed(noise),
+                                       _borrowed(noise_start))
+    filters, line, figures = _borrowed(filters), _borrowed(line), _borrowed(figures)
+    ints, floats, obs = _borrowed(ints), _borrowed(floats), _borrowed(obs)
+    reward, flags = _borrowed(reward), _borrowed(flags)
+    applied, state = _borrowed(applied), _borrowed(state)
     for block in prange((count + BLOCK - 1) // BLOCK):
         _block(np.int64(block * BLOCK), np.int64(min(count, (block + 1) * BLOCK)),
                np.int64(numba.get_thread_id()), advance,
                memory, x0, plants, handles, models, work_shape, sample, reset, action,
                disturbance, reference, feedforward, noise, noise_start, filters, line, figures,
-               ints, floats, obs, reward, flags, applied)
+               ints, floats, obs, reward, flags, applied, state)
 
 
 BLOCK_SIGNATURE = types.void(types.int64, types.int64, types.int64, *STEP_SIGNATURE.args)

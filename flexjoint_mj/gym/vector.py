@@ -13,6 +13,7 @@ observation with reward 0, ``terminated`` and ``truncated`` False, ignoring its 
 
 from __future__ import annotations
 
+import sys
 from typing import Any
 
 import numba
@@ -21,6 +22,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from flexjoint_mj.gym import kernels as kn
 from flexjoint_mj.gym.engine import EnvBatch
 from flexjoint_mj.gym.env import action_space, checked_actions, observation_space
 from flexjoint_mj.gym.settings import env_settings
@@ -35,6 +37,51 @@ much as the second thread gains on an idle machine, and many times the step itse
 loaded one (GNU OpenMP's spinning threads); at 4096 the parallel step is 1.5 times
 faster even on a loaded machine.
 """
+
+
+class _Outputs:
+    """The arrays that reset and step hand out, filled again once the caller holds none.
+
+    Every step returns arrays of its own: the batch's buffers change at the next step.
+    Allocated anew at each step (some 1.3 MB at N = 4096) they made the C allocator
+    return the memory to the system at each release and fault it in again, some 260
+    page faults and 1.5 ms per step on the loaded development machine, more than the
+    rest of the layer. An array whose only reference is this pool's (a view of it
+    counts as a reference) cannot be reached by anyone else, so it is refilled instead;
+    arrays still held stay untouched and a new set is made.
+
+    Parameters
+    ----------
+    shapes : dict
+        ``name: (shape, dtype)`` of each array of a set.
+    """
+
+    KEEP = 3  # sets kept for reuse: a caller that holds one step's arrays, and spares
+
+    def __init__(self, shapes: dict[str, tuple[tuple[int, ...], Any]]) -> None:
+        self._shapes = shapes
+        self._sets: list[dict[str, np.ndarray]] = []
+        # The count of an unheld array, read the same way as in `take` (the interpreter's
+        # own temporary references differ between Python versions).
+        self._unheld = 0
+        self._unheld = max(self._counts(self._new()))
+
+    def _new(self) -> dict[str, np.ndarray]:
+        arrays = {name: np.empty(shape, dtype) for name, (shape, dtype) in self._shapes.items()}
+        if len(self._sets) < self.KEEP:
+            self._sets.append(arrays)
+        return arrays
+
+    @staticmethod
+    def _counts(arrays: dict[str, np.ndarray]) -> list[int]:
+        return [sys.getrefcount(array) for array in arrays.values()]
+
+    def take(self) -> dict[str, np.ndarray]:
+        """Return a set of arrays that no one outside the pool references."""
+        for arrays in self._sets:
+            if max(self._counts(arrays)) <= self._unheld:
+                return arrays
+        return self._new()
 
 
 class FlexJointVectorEnv(VectorEnv):
@@ -92,6 +139,15 @@ class FlexJointVectorEnv(VectorEnv):
         self._mask = np.ones(self.num_envs, dtype=np.bool_)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
+        n, batch = self.num_envs, self._batch
+        shapes = {"obs": ((n, batch.obs_size), np.float64), "reward": ((n,), np.float64),
+                  "terminated": ((n,), np.bool_), "truncated": ((n,), np.bool_),
+                  "figures": ((n, kn.N_FIGURES), np.float64), "mrse": ((n,), np.float64),
+                  "clipped_periods": ((n,), np.int64), "state": ((n, 10), np.float64),
+                  "voltage": ((n, 2), np.float64), "sample": ((n,), np.int64)}
+        if batch.noisy:
+            shapes["noise_seed"] = ((n,), np.int64)
+        self._outputs = _Outputs(shapes)
 
     @property
     def observation_fields(self) -> tuple[str, ...]:
@@ -139,7 +195,9 @@ class FlexJointVectorEnv(VectorEnv):
         batch.run(self._all)
         self._autoreset[:] = False
         self._started = True
-        return batch.obs.copy(), self._infos()
+        out = self._outputs.take()
+        np.copyto(out["obs"], batch.obs)
+        return out["obs"], self._infos(out)
 
     def step(self, actions):
         """Step every environment (resetting those that ended at the previous step).
@@ -157,21 +215,37 @@ class FlexJointVectorEnv(VectorEnv):
             raise RuntimeError("call reset() before step()")
         batch = self._batch
         batch.action[:] = checked_actions(actions, self.num_envs)
-        reset = self._autoreset.copy()
-        batch.run(reset)
-        terminated = batch.flags[:, 0].copy()
-        truncated = batch.flags[:, 1].copy()
+        # The kernel reads the resets before the flags below overwrite them.
+        batch.run(self._autoreset)
+        out = self._outputs.take()
+        terminated, truncated = out["terminated"], out["truncated"]
+        np.copyto(terminated, batch.flags[:, 0])
+        np.copyto(truncated, batch.flags[:, 1])
         np.logical_or(terminated, truncated, out=self._autoreset)
-        return batch.obs.copy(), batch.reward.copy(), terminated, truncated, self._infos()
+        np.copyto(out["obs"], batch.obs)
+        np.copyto(out["reward"], batch.reward)
+        return out["obs"], out["reward"], terminated, truncated, self._infos(out)
 
-    def _infos(self) -> dict[str, Any]:
+    def _infos(self, out: dict[str, np.ndarray]) -> dict[str, Any]:
         batch = self._batch
-        infos: dict[str, Any] = batch.metrics()
-        infos["state"] = batch.memory[:, 0:10].copy()
-        infos["voltage"] = batch.applied.copy()
-        infos["sample"] = batch.sample.copy()
+        # The figures copied whole (contiguous) and handed out as views: a copy of each
+        # strided column costs several times more.
+        figures, sample, mrse = out["figures"], out["sample"], out["mrse"]
+        np.copyto(figures, batch.figures)
+        np.copyto(sample, batch.sample)
+        np.add(sample, 1.0, out=mrse)
+        np.divide(figures[:, kn.G_ERROR_SUM], mrse, out=mrse)  # eq. (22) over k + 1 samples
+        np.copyto(out["clipped_periods"], figures[:, kn.G_CLIPPED], casting="unsafe")
+        infos: dict[str, Any] = {"mrse": mrse,
+                                 "total_variation": figures[:, kn.G_TV1:kn.G_TV2 + 1],
+                                 "clipped_periods": out["clipped_periods"],
+                                 "max_abs_error": figures[:, kn.G_MAX1:kn.G_MAX2 + 1]}
+        np.copyto(out["state"], batch.state)
+        np.copyto(out["voltage"], batch.applied)
+        infos["state"], infos["voltage"], infos["sample"] = out["state"], out["voltage"], sample
         if batch.noisy:
-            infos["noise_seed"] = batch.noise_seeds.copy()
+            np.copyto(out["noise_seed"], batch.noise_seeds)
+            infos["noise_seed"] = out["noise_seed"]
         # Gymnasium's vector convention: every key has a mask of the environments that
         # report it; here every environment reports every key.
         for key in list(infos):
