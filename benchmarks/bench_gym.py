@@ -7,6 +7,10 @@ Side by side, in one run, with a trivial policy (zero voltage on both motors):
   MuJoCo: environment steps per second, and the same work in the compiled closed loop
   of :func:`flexjoint_mj.twin.simulate_batch` (N runs of a PD with zero gains, which
   applies zero voltage, for as many periods): the ratio is the Gymnasium layer's cost;
+* the bare kernel of the vector environment (:class:`flexjoint_mj.gym.engine.EnvBatch`
+  stepped without the Gymnasium layer) on one thread and on all of numba's: what the
+  integration and the sensors cost per environment step, and what the second thread
+  adds;
 * the single environment on MuJoCo through ``gymnasium.make`` (its wrappers included)
   and unwrapped.
 
@@ -29,8 +33,11 @@ import numba
 import numpy as np
 
 import flexjoint_mj.gym as fg
+from flexjoint_mj.gym.engine import EnvBatch
+from flexjoint_mj.gym.settings import env_settings
 from flexjoint_mj.scenarios import get_scenario, with_duration
 from flexjoint_mj.twin import ControllerBatch, simulate_batch
+from flexjoint_mj.twin.advance import M_EVALUATIONS
 
 TARGETS = {"twin": 1_000_000, "mujoco": 100_000, "single": 10_000, "layer": 1.5}
 
@@ -69,6 +76,26 @@ def vector_rate(plant: str, count: int, steps: int, repeat: int) -> dict[str, fl
     work = count * steps
     return {"env": work / env_wall, "env_cpu": work / env_cpu, "loop": work / loop_wall,
             "loop_cpu": work / loop_cpu}
+
+
+def kernel_rates(plant: str, count: int, steps: int, repeat: int) -> dict[int, tuple]:
+    """Steps per second (wall, CPU) and evaluations per step of the bare kernel, by threads."""
+    settings = env_settings("tracking", plant=plant)
+    rates = {}
+    for threads in sorted({1, numba.get_num_threads()}):
+        batch = EnvBatch(settings, count, parallel=threads > 1, threads=threads)
+        batch.run(np.ones(count, dtype=np.bool_))
+        stepping = np.zeros(count, dtype=np.bool_)
+        batch.run(stepping)
+
+        def run(batch=batch, stepping=stepping):
+            for _ in range(steps):
+                batch.run(stepping)
+
+        wall, cpu = timed(run, repeat)
+        evaluations = batch.memory[:, M_EVALUATIONS].sum() / batch.sample.sum()
+        rates[threads] = (count * steps / wall, count * steps / cpu, evaluations)
+    return rates
 
 
 def single_rate(steps: int, repeat: int) -> list[tuple[float, float]]:
@@ -110,6 +137,11 @@ def main() -> None:
               f"{r['loop'] / r['env']:.2f}x the loop's wall time, "
               f"{r['loop_cpu'] / r['env_cpu']:.2f}x its CPU time (target <= {TARGETS['layer']}x) "
               f"[{time.perf_counter() - start:.1f} s]")
+        for threads, (wall, cpu, evaluations) in kernel_rates(plant, count, steps,
+                                                               repeat).items():
+            print(f"  bare kernel, {threads} thread{'s' if threads > 1 else ''}: {wall:,.0f} "
+                  f"steps/s wall, {cpu:,.0f} per CPU second ({1e9 / cpu:,.0f} ns per step), "
+                  f"{evaluations:.2f} model evaluations per step")
     (made, made_cpu), (bare, bare_cpu) = single_rate(1000 if args.quick else 3000, repeat)
     print(f"single env, mujoco: {made:,.0f} steps/s wall through gymnasium.make (target "
           f"{TARGETS['single']:,}), {made_cpu:,.0f} per CPU second; unwrapped {bare:,.0f} "
