@@ -188,7 +188,7 @@ def test_installed_plugin_is_tuned_simulated_and_reloaded_like_a_builtin(tmp_pat
     env = dict(os.environ, PYTHONPATH=str(site), MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
 
     listed = _run([sys.executable, "-m", "flexjoint_mj.tune", "--help"], work, env).stdout
-    assert "{t1,it2,pd,pid-aw}" in listed.replace("\n", "").replace(" ", "")
+    assert "{t1,it2,pd,lqr,pid-aw}" in listed.replace("\n", "").replace(" ", "")
 
     _run([sys.executable, "-m", "flexjoint_mj.tune", "--controller", KIND, "--scenario",
           "setpoint", "--duration", "1", "--particles", "6", "--iterations", "3",
